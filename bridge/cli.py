@@ -1,0 +1,74 @@
+"""The ``handbridge`` command and its subcommands.
+
+Each subcommand lives in its own module, which defines ``add_arguments(parser)`` and
+``run(args) -> int``; modules are imported only when their subcommand runs, so that
+``handbridge serve`` never imports training or plotting code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("bridge.demo", "publisher, bridge and a live terminal view on loopback"),
+    "serve": ("bridge.service", "run the bridge: marker frames in, hand poses out"),
+    "publish": ("bridge.publisher", "replay a recording (or NatNet) as unlabeled marker frames"),
+    "bench": ("bridge.evaluation.pipeline_bench", "end-to-end benchmark on loopback"),
+    "eval": ("bridge.evaluation.labeling_eval", "labeling accuracy and speed on recordings"),
+    "eval-ik": ("bridge.evaluation.ik_eval", "inverse-kinematics accuracy and speed"),
+    "figures": ("bridge.evaluation.figures", "the README's labeling tables and plots"),
+    "train": ("bridge.train.train", "train a labeling network (needs the 'train' extra)"),
+    "export": ("bridge.train.export", "export a checkpoint to ONNX with its model card"),
+}
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
+    """The Zenoh connection flags shared by every networked subcommand."""
+    group = parser.add_argument_group("zenoh")
+    group.add_argument("--mode", choices=["peer", "client"], help="zenoh session mode")
+    group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                       help="endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    group.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                       help="endpoint to listen on (repeatable)")
+    group.add_argument("--config", metavar="FILE", help="zenoh JSON5 configuration file")
+
+
+def build_parser(argv: list[str]) -> argparse.ArgumentParser:
+    """The top-level parser; only the subcommand named in argv imports its module."""
+    parser = argparse.ArgumentParser(prog="handbridge", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, (module, help_text) in SUBCOMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module)
+        if name in argv[:2]:
+            _add_module_arguments(p, module)
+    return parser
+
+
+def _add_module_arguments(parser: argparse.ArgumentParser, module: str) -> None:
+    try:
+        importlib.import_module(module).add_arguments(parser)
+    except ImportError as exc:  # e.g. torch missing for `train`
+        parser.set_defaults(_import_error=exc)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``handbridge`` command."""
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser(argv).parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+    )
+    if getattr(args, "_import_error", None):
+        print(f"handbridge {args.command}: {args._import_error}", file=sys.stderr)
+        return 2
+    return int(importlib.import_module(args._module).run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,50 @@
+"""The exception root of handbridge and its subclasses (each carries the data that explains it)."""
+
+from __future__ import annotations
+
+
+class HandbridgeError(Exception):
+    """Root of every error handbridge raises on purpose."""
+
+
+class UnknownMarker(HandbridgeError, KeyError):
+    """A marker name that the marker set does not define."""
+
+    def __init__(self, name: str, known: tuple[str, ...]) -> None:
+        self.name, self.known = name, known
+        super().__init__(f"unknown marker {name!r}; the marker set has {', '.join(known)}")
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0])
+
+
+class MissingMarkers(HandbridgeError):
+    """A recording lacks markers of the marker set."""
+
+    def __init__(self, missing: list[str], path: str = "") -> None:
+        self.missing, self.path = missing, path
+        where = f" in {path}" if path else ""
+        super().__init__(f"markers missing{where}: {', '.join(missing)}")
+
+
+class RecordingError(HandbridgeError, ValueError):
+    """A recording file that cannot be read (truncated, malformed, unknown format)."""
+
+
+class TriadNotFound(HandbridgeError):
+    """No back-of-hand triad among the points."""
+
+    def __init__(self, n_points: int, template_mm: tuple[float, float, float], tol_mm: float):
+        self.n_points, self.template_mm, self.tol_mm = n_points, template_mm, tol_mm
+        super().__init__(
+            f"no back-of-hand triad among {n_points} points (side lengths "
+            f"{', '.join(f'{x:.1f}' for x in template_mm)} mm, tolerance {tol_mm:.1f} mm)"
+        )
+
+
+class InvalidFrame(HandbridgeError, ValueError):
+    """A marker frame that cannot be labeled (wrong shape, too many points)."""
+
+
+class ModelError(HandbridgeError):
+    """A labeling model that is missing or does not fit the marker set."""

@@ -1,0 +1,77 @@
+"""A marker recording in memory: frames in millimetres with NaN for missing markers."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import MissingMarkers
+from ..markerset import MarkerSet
+
+_PREFIX = re.compile(r"^(?:.*:)?(?:\d+_)?")
+
+
+def marker_label(name: str) -> str:
+    """The marker label inside a tracker name: ``Hand:00_ThumbCMC`` -> ``ThumbCMC``."""
+    return _PREFIX.sub("", name.strip(), count=1)
+
+
+def side_from_name(text: str) -> str | None:
+    """``"left"`` or ``"right"`` when a file or asset name says so, else None."""
+    low = text.lower()
+    left, right = "left" in low, "right" in low
+    return "left" if left and not right else "right" if right and not left else None
+
+
+@dataclass
+class Recording:
+    """Marker frames of one hand (or one capture volume).
+
+    frames: shape (F, M, 3), millimetres, the tracker's frame (right-handed), NaN where a
+    marker is missing. names: the M marker names as the file gives them. rate_hz: frame rate.
+    """
+
+    frames: np.ndarray
+    names: list[str]
+    rate_hz: float
+    path: Path | None = None
+    side: str | None = None
+    labels: list[str] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.frames = np.asarray(self.frames, dtype=np.float64)
+        if self.frames.ndim != 3 or self.frames.shape[2] != 3:
+            raise ValueError(f"frames must have shape (F, M, 3), got {self.frames.shape}")
+        if self.frames.shape[1] != len(self.names):
+            raise ValueError(
+                f"{self.frames.shape[1]} marker columns but {len(self.names)} names"
+            )
+        if not self.rate_hz > 0:
+            raise ValueError(f"frame rate must be positive, got {self.rate_hz}")
+        self.frames[~np.isfinite(self.frames)] = np.nan
+        self.labels = [marker_label(n) for n in self.names]
+        if self.side is None:
+            hint = " ".join([str(self.path or "")] + self.names[:1])
+            self.side = side_from_name(hint)
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def in_markerset(self, markerset: MarkerSet) -> np.ndarray:
+        """Frames with columns in marker-set order, shape (F, len(markerset), 3), mm.
+
+        Markers of the file outside the set are left out; raises MissingMarkers naming the
+        markers of the set the file lacks.
+        """
+        missing = [n for n in markerset.names if n not in self.labels]
+        if missing:
+            raise MissingMarkers(missing, str(self.path or ""))
+        cols = [self.labels.index(n) for n in markerset.names]
+        return self.frames[:, cols]
+
+    def unknown_markers(self, markerset: MarkerSet) -> list[str]:
+        """Names in the file that the marker set does not define."""
+        return [n for n, lab in zip(self.names, self.labels) if lab not in markerset.names]

@@ -1,0 +1,63 @@
+"""TRC reader (the text format of Motion Analysis / OpenSim, as released with han2018).
+
+Layout: a ``PathFileType`` line, a header-name line, a header-value line (DataRate, Units,
+...), a line ``Frame# Time Name1 (tab tab) Name2 ...``, a line ``X1 Y1 Z1 ...``, then one row per
+frame. Empty cells mean a missing marker. Units ``mm``, ``cm`` or ``m`` are converted to mm.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RecordingError
+from .recording import Recording
+
+UNIT_TO_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+
+
+def _header(lines: list[str], path: Path) -> tuple[dict[str, str], list[str]]:
+    if len(lines) < 5 or not lines[0].startswith("PathFileType"):
+        raise RecordingError(f"{path}: not a TRC file (no PathFileType header)")
+    keys, values = lines[1].rstrip("\r\n").split("\t"), lines[2].rstrip("\r\n").split("\t")
+    header = dict(zip((k.strip() for k in keys), (v.strip() for v in values)))
+    cells = lines[3].rstrip("\r\n").split("\t")[2:]
+    names = [c.strip() for c in cells[::3] if c.strip()]
+    if not names:
+        raise RecordingError(f"{path}: no marker names in the TRC header")
+    return header, names
+
+
+def read_trc(path: str | Path) -> Recording:
+    """Read a TRC file into a Recording (mm, NaN for missing)."""
+    path = Path(path)
+    lines = path.read_text(errors="replace").splitlines()
+    header, names = _header(lines, path)
+    unit = header.get("Units", "mm").lower()
+    if unit not in UNIT_TO_MM:
+        raise RecordingError(f"{path}: unknown length unit {unit!r}; known: {list(UNIT_TO_MM)}")
+    try:
+        rate = float(header.get("DataRate") or header.get("CameraRate") or "nan")
+    except ValueError:
+        raise RecordingError(f"{path}: unreadable DataRate {header.get('DataRate')!r}") from None
+    m = len(names)
+    rows = []
+    for lineno, line in enumerate(lines[5:], start=6):
+        if not line.strip():
+            continue
+        cells = line.rstrip("\r\n").split("\t")[2 : 2 + 3 * m]
+        if len(cells) < 3 * m:
+            raise RecordingError(
+                f"{path}:{lineno}: {len(cells)} coordinates, expected {3 * m} (truncated file?)"
+            )
+        try:
+            rows.append([float(c) if c.strip() else np.nan for c in cells])
+        except ValueError as exc:
+            raise RecordingError(f"{path}:{lineno}: {exc}") from None
+    if not rows:
+        raise RecordingError(f"{path}: no frames")
+    frames = np.asarray(rows, dtype=np.float64).reshape(len(rows), m, 3) * UNIT_TO_MM[unit]
+    if not np.isfinite(rate):
+        raise RecordingError(f"{path}: no frame rate in the header")
+    return Recording(frames=frames, names=names, rate_hz=rate, path=path)
