@@ -48,3 +48,32 @@ class InvalidFrame(HandbridgeError, ValueError):
 
 class ModelError(HandbridgeError):
     """A labeling model that is missing or does not fit the marker set."""
+
+
+class MalformedFrame(HandbridgeError, ValueError):
+    """Bytes from the wire that do not decode to a valid frame.
+
+    reason: a short machine-readable tag (``"garbage"``, ``"schema_version"``, ``"unit"``,
+    ``"points_length"``, ``"too_many_points"``, ``"marker_ids_length"``, ``"truth_length"``,
+    ``"non_finite"``, ``"shape"``), for counters; the message says what was wrong.
+    """
+
+    def __init__(self, reason: str, message: str) -> None:
+        self.reason = reason
+        super().__init__(f"malformed frame ({reason}): {message}")
+
+
+class InvalidPose(HandbridgeError, ValueError):
+    """A hand pose that cannot go on the wire (wrong shape, NaN, unknown enum name)."""
+
+
+class InvalidKey(HandbridgeError, ValueError):
+    """A source or bridge id that cannot be a chunk of a Zenoh key expression."""
+
+
+class ZenohConfigError(HandbridgeError, ValueError):
+    """Zenoh flags or a Zenoh configuration file that cannot be applied."""
+
+
+class SourceError(HandbridgeError):
+    """A marker source that cannot start (missing package, no server, bad recording pair)."""
