@@ -77,3 +77,11 @@ class ZenohConfigError(HandbridgeError, ValueError):
 
 class SourceError(HandbridgeError):
     """A marker source that cannot start (missing package, no server, bad recording pair)."""
+
+
+class CalibrationError(HandbridgeError, ValueError):
+    """A hand calibration that cannot be estimated, or a file that does not fit the marker set."""
+
+
+class IKInputError(HandbridgeError, ValueError):
+    """Marker input the IK cannot take (wrong shape or dtype); missing markers are NaN, not this."""
