@@ -1,0 +1,83 @@
+"""Batched orthographic depth images of point clouds (Rosskamp et al. 2020, Sec. 3).
+
+Points (B, P, 3) in mm, NaN rows for absent points, are seen through frames (B, 3, 3) (rows
+u, v, d; see projection.py). In the image's normalized frame:
+
+- x = image column / SIZE, y = image row / SIZE: the in-plane coordinates (u, v), centred
+  and scaled by one factor so that the larger extent spans [MARGIN, 1 - MARGIN];
+- depth value in [0.1, 1.0]: 1.0 for the nearest point (smallest coordinate along d), 0.1 for
+  the farthest; the background is 0.
+
+Each point is splatted as a 3x3-pixel disc; where discs overlap the nearer (larger) value wins.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+SIZE = 52
+MARGIN = 0.1
+DEPTH_NEAR, DEPTH_FAR = 1.0, 0.1
+_DISC = np.array([(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+
+
+class Normalization(NamedTuple):
+    """Per-image map from the frame's coordinates (mm) to the normalized image frame."""
+
+    centre: np.ndarray  # (B, 2) mm, in-plane centre
+    scale: np.ndarray  # (B,) 1/mm, in-plane scale
+    z_near: np.ndarray  # (B,) mm, smallest coordinate along d
+    z_span: np.ndarray  # (B,) mm, depth range (at least 1 mm)
+
+    def mm_per_unit(self) -> np.ndarray:
+        """(B, 3) mm per normalized unit along x, y and depth value."""
+        inv = 1.0 / self.scale
+        return np.stack([inv, inv, self.z_span / (DEPTH_NEAR - DEPTH_FAR)], axis=1)
+
+
+def fit_normalization(points: np.ndarray, frames: np.ndarray) -> Normalization:
+    """The normalization that fits the finite points (B, P, 3) mm of each image."""
+    local = np.einsum("bij,bpj->bpi", frames, points)
+    lo, hi = np.nanmin(local, axis=1), np.nanmax(local, axis=1)
+    extent = np.maximum((hi - lo)[:, :2].max(axis=1), 1.0)
+    return Normalization(
+        centre=(lo[:, :2] + hi[:, :2]) / 2.0,
+        scale=(1.0 - 2.0 * MARGIN) / extent,
+        z_near=lo[:, 2],
+        z_span=np.maximum(hi[:, 2] - lo[:, 2], 1.0),
+    )
+
+
+def to_image_frame(points: np.ndarray, frames: np.ndarray, norm: Normalization) -> np.ndarray:
+    """Points (B, P, 3) mm -> normalized (x, y, depth value) (B, P, 3); NaN stays NaN."""
+    local = np.einsum("bij,bpj->bpi", frames, points)
+    xy = 0.5 + (local[..., :2] - norm.centre[:, None]) * norm.scale[:, None, None]
+    z = (local[..., 2] - norm.z_near[:, None]) / norm.z_span[:, None]
+    depth = DEPTH_NEAR - (DEPTH_NEAR - DEPTH_FAR) * z
+    return np.concatenate([xy, depth[..., None]], axis=-1)
+
+
+def render(coords: np.ndarray) -> np.ndarray:
+    """Depth images (B, 1, SIZE, SIZE) float32 from normalized coordinates (B, P, 3)."""
+    b, p, _ = coords.shape
+    ok = np.isfinite(coords).all(axis=-1)
+    bi, pi = np.nonzero(ok)
+    c = coords[bi, pi]
+    col = np.clip((c[:, 0] * SIZE).astype(np.int64), 0, SIZE - 1)
+    row = np.clip((c[:, 1] * SIZE).astype(np.int64), 0, SIZE - 1)
+    rows = np.clip(row[:, None] + _DISC[None, :, 0], 0, SIZE - 1)
+    cols = np.clip(col[:, None] + _DISC[None, :, 1], 0, SIZE - 1)
+    flat = (bi[:, None] * SIZE + rows) * SIZE + cols
+    img = np.zeros(b * SIZE * SIZE, dtype=np.float32)
+    vals = np.broadcast_to(c[:, 2:3].astype(np.float32), flat.shape)
+    np.maximum.at(img, flat.ravel(), vals.ravel())
+    return img.reshape(b, 1, SIZE, SIZE)
+
+
+def depth_images(points: np.ndarray, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, Normalization]:
+    """Images (B, 1, SIZE, SIZE), normalized coords (B, P, 3) and the normalization, at once."""
+    norm = fit_normalization(points, frames)
+    coords = to_image_frame(points, frames, norm)
+    return render(coords), coords, norm

@@ -1,0 +1,55 @@
+"""Minimum-cost bipartite matching of predicted marker positions to observed points.
+
+Rectangular assignment (scipy's linear_sum_assignment) handles missing markers (fewer points
+than labels) and ghosts (more points than labels: the unmatched points stay unlabeled). A
+gate rejects absurd matches: a pair farther apart than gate_mm leaves the point unlabeled.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+DEFAULT_GATE_MM = 30.0
+_FORBIDDEN = 1e12
+
+
+class Match(NamedTuple):
+    """labels (N,) int: label per point, -1 unlabeled; cost_mm2: total gated squared distance."""
+
+    labels: np.ndarray
+    cost_mm2: float
+
+
+def match(
+    predicted_mm: np.ndarray,
+    points_mm: np.ndarray,
+    gate_mm: float = DEFAULT_GATE_MM,
+    known: np.ndarray | None = None,
+) -> Match:
+    """Label points (N, 3) by matching them to predicted marker positions (M, 3), both in mm in
+    one frame. known (N,) int, -1 where unknown, pins points to labels they already have.
+
+    The cost counts each matched pair's squared distance, capped at gate_mm^2, so that costs of
+    one cloud seen through different views compare (Multi keeps the lowest).
+    """
+    n = len(points_mm)
+    labels = np.full(n, -1, dtype=np.int64)
+    if n == 0:
+        return Match(labels, 0.0)
+    d2 = ((points_mm[:, None, :] - predicted_mm[None, :, :]) ** 2).sum(-1)
+    gate2 = gate_mm**2
+    cost = np.minimum(d2, gate2)
+    if known is not None:
+        pinned = np.flatnonzero(known >= 0)
+        cost[:, known[pinned]] = _FORBIDDEN  # a pinned label is taken
+        cost[pinned] = _FORBIDDEN
+        cost[pinned, known[pinned]] = 0.0
+    rows, cols = linear_sum_assignment(cost)
+    ok = d2[rows, cols] <= gate2
+    if known is not None:
+        ok |= known[rows] >= 0
+    labels[rows[ok]] = cols[ok]
+    return Match(labels, float(cost[rows, cols].sum()))

@@ -1,0 +1,99 @@
+"""Projection frames: the orthonormal bases along which a point cloud becomes a depth image.
+
+A frame is a rotation matrix whose rows are (u, v, d): u and v span the image plane (image x
+and y), d is the viewing direction (depth grows along d). All frames are right-handed
+(u x v = d), so a right hand never looks like a left hand in an image.
+
+- PCA: d is the covariance eigenvector of the smallest eigenvalue, u the largest; the signs
+  of u and v follow the skewness of the points along them, so the frame is canonical.
+- PalmP: d is the normal of the back-of-hand triad plane, u points from the triad centroid
+  towards the centroid of the other points, in that plane.
+- Random (RPA): uniformly random rotations; RPA keeps the view of largest in-plane spread.
+- Sphere (Multi-n): n directions spread uniformly on the sphere (Fibonacci lattice).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def frame_from_axes(u: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Frames (..., 3, 3) with rows (u', v, d): u made orthogonal to d, v = d x u'."""
+    d = _unit(d)
+    u = _unit(u - (u * d).sum(-1, keepdims=True) * d)
+    v = np.cross(d, u)
+    return np.stack([u, v, d], axis=-2)
+
+
+def pca_frames(points: np.ndarray) -> np.ndarray:
+    """Canonical PCA frames (B, 3, 3) of points (B, P, 3), NaN rows ignored, >= 3 finite each."""
+    ok = np.isfinite(points).all(axis=-1, keepdims=True)
+    n = ok.sum(axis=1, keepdims=True)
+    centred = np.where(ok, points - np.where(ok, points, 0.0).sum(axis=1, keepdims=True) / n, 0.0)
+    _, vecs = np.linalg.eigh(np.einsum("bpi,bpj->bij", centred, centred))  # ascending
+    u, v = vecs[..., 2], vecs[..., 1]
+    u = u * np.where((np.einsum("bpi,bi->bp", centred, u) ** 3).sum(1) >= 0, 1.0, -1.0)[:, None]
+    v = v * np.where((np.einsum("bpi,bi->bp", centred, v) ** 3).sum(1) >= 0, 1.0, -1.0)[:, None]
+    return np.stack([u, v, np.cross(u, v)], axis=1)
+
+
+def pca_frame(points: np.ndarray) -> np.ndarray:
+    """Canonical PCA frame (3, 3) of points (N, 3)."""
+    return pca_frames(points[None])[0]
+
+
+def palm_frames(points: np.ndarray, triads: np.ndarray, flip: bool | np.ndarray = False) -> np.ndarray:
+    """PalmP frames (B, 3, 3) from observed points (B, P, 3) (NaN padded, triad included) and
+    the triad's points (B, 3, 3) in marker-set triad order.
+
+    d = unit((t1 - t0) x (t2 - t0)), negated where flip; u points from the triad centroid to the
+    centroid of the other observed points, projected into the triad plane.
+    """
+    d = np.cross(triads[:, 1] - triads[:, 0], triads[:, 2] - triads[:, 0])
+    d = np.where(np.asarray(flip)[..., None] if np.ndim(flip) else flip, -d, d)
+    ok = np.isfinite(points).all(axis=-1)
+    total = np.where(ok[..., None], points, 0.0).sum(axis=1) - triads.sum(axis=1)
+    count = np.maximum(ok.sum(axis=1) - 3, 1)[:, None]
+    centre = triads.mean(axis=1)
+    toward = total / count - centre
+    degenerate = ok.sum(axis=1) <= 3
+    toward[degenerate] = triads[degenerate, 0] - centre[degenerate]
+    return frame_from_axes(toward, d)
+
+
+def random_frames(n: int, rng: np.random.Generator) -> np.ndarray:
+    """n uniformly random rotation frames (n, 3, 3) (QR of Gaussian matrices, sign-fixed)."""
+    q, r = np.linalg.qr(rng.normal(size=(n, 3, 3)))
+    q = q * np.sign(np.diagonal(r, axis1=1, axis2=2))[:, None, :]
+    q[np.linalg.det(q) < 0, :, 2] *= -1.0
+    return np.swapaxes(q, 1, 2)
+
+
+def sphere_frames(n: int) -> np.ndarray:
+    """n frames (n, 3, 3) whose view directions d form a Fibonacci lattice on the sphere."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = np.pi * (1.0 + 5**0.5) * i
+    r = np.sqrt(1.0 - z**2)
+    d = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    ref = np.where(np.abs(d[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    return frame_from_axes(np.cross(ref, d), d)
+
+
+def in_plane_spread(points: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Total in-plane variance (n,) mm^2 of finite points (N, 3) seen through frames (n, 3, 3)."""
+    pts = points[np.isfinite(points).all(axis=1)]
+    centred = pts - pts.mean(axis=0)
+    cov = centred.T @ centred / max(len(pts), 1)
+    d = frames[:, 2]
+    return np.trace(cov) - np.einsum("ni,ij,nj->n", d, cov, d)
+
+
+def rpa_frame(points: np.ndarray, rng: np.random.Generator, n_axes: int = 10) -> np.ndarray:
+    """RPA frame (3, 3): of n_axes random frames, the one of largest in-plane spread."""
+    frames = random_frames(n_axes, rng)
+    return frames[int(np.argmax(in_plane_spread(points, frames)))]

@@ -1,0 +1,109 @@
+"""Find the rigid back-of-hand triad among unlabeled points (for PalmP and hand splitting).
+
+A triangle of points matches the triad when its side lengths equal the template's (mm) up to
+one scale factor within ``scale_range`` (hand and glove sizes differ) and a tolerance
+``tol_mm`` per side (skin and tracker noise). Candidates are ranked by their worst side error.
+"""
+
+from __future__ import annotations
+
+from itertools import permutations
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import TriadNotFound
+
+DEFAULT_TOL_MM = 7.5
+"""3 sigma of the per-frame side-length noise seen in han2018 (about 2.5 mm)."""
+DEFAULT_SCALE_RANGE = (0.75, 1.35)
+_PERMS = np.array(list(permutations(range(3))))
+
+
+class TriadMatch(NamedTuple):
+    """A candidate triad: point indices in template order, worst side error (mm), scale."""
+
+    indices: tuple[int, int, int]
+    error_mm: float
+    scale: float
+
+
+def _triangles(ok_edge: np.ndarray) -> np.ndarray:
+    """All (i, j, k), i < j < k, whose three edges are allowed; shape (T, 3)."""
+    n = len(ok_edge)
+    upper = np.triu(ok_edge, 1)
+    out = []
+    for i in range(n - 2):
+        js = np.flatnonzero(upper[i])
+        if len(js) < 2:
+            continue
+        jj, kk = np.meshgrid(js, js, indexing="ij")
+        keep = (jj < kk) & upper[jj, kk]
+        out.append(np.stack([np.full(keep.sum(), i), jj[keep], kk[keep]], axis=1))
+    return np.concatenate(out) if out else np.empty((0, 3), dtype=np.int64)
+
+
+def triad_candidates(
+    points: np.ndarray,
+    sides_mm: tuple[float, float, float],
+    tol_mm: float = DEFAULT_TOL_MM,
+    scale_range: tuple[float, float] = DEFAULT_SCALE_RANGE,
+) -> list[TriadMatch]:
+    """Every triangle of points (N, 3) mm that matches the triad, best first.
+
+    sides_mm: template side lengths (p0-p1, p1-p2, p0-p2) in mm. Non-finite points are ignored.
+    """
+    finite = np.flatnonzero(np.isfinite(points).all(axis=1))
+    p = points[finite]
+    t = np.asarray(sides_mm, dtype=np.float64)
+    d = np.linalg.norm(p[:, None] - p[None], axis=-1)
+    lo, hi = t.min() * scale_range[0] - tol_mm, t.max() * scale_range[1] + tol_mm
+    tri = _triangles((d > lo) & (d < hi))
+    if len(tri) == 0:
+        return []
+    roles = tri[:, _PERMS]  # (T, 6, 3): vertex roles (a, b, c) for each permutation
+    a, b, c = roles[..., 0], roles[..., 1], roles[..., 2]
+    sides = np.stack([d[a, b], d[b, c], d[a, c]], axis=-1)  # (T, 6, 3)
+    scale = np.clip((sides @ t) / (t @ t), *scale_range)
+    err = np.abs(sides - scale[..., None] * t).max(axis=-1)
+    best = err.argmin(axis=1)
+    rows = np.arange(len(tri))
+    err, scale, roles = err[rows, best], scale[rows, best], roles[rows, best]
+    order = np.argsort(err)
+    return [
+        TriadMatch(tuple(int(finite[v]) for v in roles[i]), float(err[i]), float(scale[i]))
+        for i in order
+        if err[i] <= tol_mm
+    ]
+
+
+def find_triads(
+    points: np.ndarray,
+    sides_mm: tuple[float, float, float],
+    max_count: int = 1,
+    tol_mm: float = DEFAULT_TOL_MM,
+    scale_range: tuple[float, float] = DEFAULT_SCALE_RANGE,
+) -> list[TriadMatch]:
+    """Up to max_count disjoint triads, best first (greedy on the side error)."""
+    found: list[TriadMatch] = []
+    used: set[int] = set()
+    for m in triad_candidates(points, sides_mm, tol_mm, scale_range):
+        if used.isdisjoint(m.indices):
+            found.append(m)
+            used.update(m.indices)
+            if len(found) == max_count:
+                break
+    return found
+
+
+def find_triad(
+    points: np.ndarray,
+    sides_mm: tuple[float, float, float],
+    tol_mm: float = DEFAULT_TOL_MM,
+    scale_range: tuple[float, float] = DEFAULT_SCALE_RANGE,
+) -> TriadMatch:
+    """The best triad among points (N, 3) mm; raises TriadNotFound saying what was searched."""
+    found = find_triads(points, sides_mm, 1, tol_mm, scale_range)
+    if not found:
+        raise TriadNotFound(len(points), tuple(sides_mm), tol_mm)
+    return found[0]

@@ -1,0 +1,44 @@
+"""The VGG-style labeling network: a 52x52 depth image in, 19 normalized marker positions out."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class LabelNet(nn.Module):
+    """VGG-style regressor: blocks of 3x3 convolutions and 2x2 max-pooling, then two FC layers.
+
+    Input (B, 1, 52, 52) depth images; output (B, n_markers, 3) positions in the image's
+    normalized frame (x, y, depth value; see bridge.labeling.image).
+    """
+
+    def __init__(
+        self,
+        channels: tuple[int, ...] = (16, 32, 64),
+        convs_per_block: int = 2,
+        hidden: int = 256,
+        n_markers: int = 19,
+        size: int = 52,
+    ) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        c_in = 1
+        for c in channels:
+            for _ in range(convs_per_block):
+                layers += [nn.Conv2d(c_in, c, 3, padding=1), nn.BatchNorm2d(c), nn.ReLU(inplace=True)]
+                c_in = c
+            layers.append(nn.MaxPool2d(2))
+            size //= 2
+        self.features = nn.Sequential(*layers)
+        self.head = nn.Sequential(
+            nn.Flatten(),
+            nn.Linear(c_in * size * size, hidden),
+            nn.ReLU(inplace=True),
+            nn.Linear(hidden, n_markers * 3),
+        )
+        self.n_markers = n_markers
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, 1, 52, 52) -> (B, n_markers, 3)."""
+        return self.head(self.features(x)).view(-1, self.n_markers, 3)
