@@ -85,3 +85,11 @@ class CalibrationError(HandbridgeError, ValueError):
 
 class IKInputError(HandbridgeError, ValueError):
     """Marker input the IK cannot take (wrong shape or dtype); missing markers are NaN, not this."""
+
+
+class ClientError(HandbridgeError):
+    """A pose-client call that cannot be answered (bad argument, no bridge answered, closed)."""
+
+
+class IncompatibleSchema(ClientError):
+    """The bridge speaks a newer wire schema version than this client reads."""
