@@ -7,7 +7,8 @@ one scale factor within ``scale_range`` (hand and glove sizes differ) and a tole
 
 from __future__ import annotations
 
-from itertools import permutations
+from functools import cache
+from itertools import combinations, permutations
 from typing import NamedTuple
 
 import numpy as np
@@ -18,6 +19,7 @@ DEFAULT_TOL_MM = 7.5
 """3 sigma of the per-frame side-length noise seen in han2018 (about 2.5 mm)."""
 DEFAULT_SCALE_RANGE = (0.75, 1.35)
 _PERMS = np.array(list(permutations(range(3))))
+_VECTOR_LIMIT = 40
 
 
 class TriadMatch(NamedTuple):
@@ -28,9 +30,19 @@ class TriadMatch(NamedTuple):
     scale: float
 
 
+@cache
+def _all_triples(n: int) -> np.ndarray:
+    """Every (i, j, k), i < j < k < n; shape (C(n, 3), 3)."""
+    return np.array(list(combinations(range(n), 3)), dtype=np.int64).reshape(-1, 3)
+
+
 def _triangles(ok_edge: np.ndarray) -> np.ndarray:
     """All (i, j, k), i < j < k, whose three edges are allowed; shape (T, 3)."""
     n = len(ok_edge)
+    if n <= _VECTOR_LIMIT:
+        t = _all_triples(n)
+        keep = ok_edge[t[:, 0], t[:, 1]] & ok_edge[t[:, 1], t[:, 2]] & ok_edge[t[:, 0], t[:, 2]]
+        return t[keep]
     upper = np.triu(ok_edge, 1)
     out = []
     for i in range(n - 2):
@@ -43,6 +55,29 @@ def _triangles(ok_edge: np.ndarray) -> np.ndarray:
     return np.concatenate(out) if out else np.empty((0, 3), dtype=np.int64)
 
 
+def _scored(points, sides_mm, tol_mm, scale_range):
+    """Matching triangles as arrays (roles (K, 3) point indices, error (K,), scale (K,)),
+    best first."""
+    finite = np.flatnonzero(np.isfinite(points).all(axis=1))
+    p = points[finite]
+    t = np.asarray(sides_mm, dtype=np.float64)
+    diff = p[:, None] - p[None]
+    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    lo, hi = t.min() * scale_range[0] - tol_mm, t.max() * scale_range[1] + tol_mm
+    tri = _triangles((d > lo) & (d < hi))
+    roles = tri[:, _PERMS]  # (T, 6, 3): vertex roles (a, b, c) for each permutation
+    a, b, c = roles[..., 0], roles[..., 1], roles[..., 2]
+    sides = np.stack([d[a, b], d[b, c], d[a, c]], axis=-1)  # (T, 6, 3)
+    scale = np.clip((sides @ t) / (t @ t), *scale_range)
+    err = np.abs(sides - scale[..., None] * t).max(axis=-1)
+    best = err.argmin(axis=1)
+    rows = np.arange(len(tri))
+    err, scale, roles = err[rows, best], scale[rows, best], roles[rows, best]
+    keep = np.flatnonzero(err <= tol_mm)
+    keep = keep[np.argsort(err[keep])]
+    return finite[roles[keep]], err[keep], scale[keep]
+
+
 def triad_candidates(
     points: np.ndarray,
     sides_mm: tuple[float, float, float],
@@ -53,28 +88,8 @@ def triad_candidates(
 
     sides_mm: template side lengths (p0-p1, p1-p2, p0-p2) in mm. Non-finite points are ignored.
     """
-    finite = np.flatnonzero(np.isfinite(points).all(axis=1))
-    p = points[finite]
-    t = np.asarray(sides_mm, dtype=np.float64)
-    d = np.linalg.norm(p[:, None] - p[None], axis=-1)
-    lo, hi = t.min() * scale_range[0] - tol_mm, t.max() * scale_range[1] + tol_mm
-    tri = _triangles((d > lo) & (d < hi))
-    if len(tri) == 0:
-        return []
-    roles = tri[:, _PERMS]  # (T, 6, 3): vertex roles (a, b, c) for each permutation
-    a, b, c = roles[..., 0], roles[..., 1], roles[..., 2]
-    sides = np.stack([d[a, b], d[b, c], d[a, c]], axis=-1)  # (T, 6, 3)
-    scale = np.clip((sides @ t) / (t @ t), *scale_range)
-    err = np.abs(sides - scale[..., None] * t).max(axis=-1)
-    best = err.argmin(axis=1)
-    rows = np.arange(len(tri))
-    err, scale, roles = err[rows, best], scale[rows, best], roles[rows, best]
-    order = np.argsort(err)
-    return [
-        TriadMatch(tuple(int(finite[v]) for v in roles[i]), float(err[i]), float(scale[i]))
-        for i in order
-        if err[i] <= tol_mm
-    ]
+    roles, err, scale = _scored(points, sides_mm, tol_mm, scale_range)
+    return [TriadMatch(tuple(map(int, r)), float(e), float(s)) for r, e, s in zip(roles, err, scale)]
 
 
 def find_triads(
@@ -87,10 +102,11 @@ def find_triads(
     """Up to max_count disjoint triads, best first (greedy on the side error)."""
     found: list[TriadMatch] = []
     used: set[int] = set()
-    for m in triad_candidates(points, sides_mm, tol_mm, scale_range):
-        if used.isdisjoint(m.indices):
-            found.append(m)
-            used.update(m.indices)
+    roles, err, scale = _scored(points, sides_mm, tol_mm, scale_range)
+    for r, e, s in zip(roles.tolist(), err.tolist(), scale.tolist()):
+        if used.isdisjoint(r):
+            found.append(TriadMatch(tuple(r), e, s))
+            used.update(r)
             if len(found) == max_count:
                 break
     return found

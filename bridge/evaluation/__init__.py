@@ -1,0 +1,1 @@
+"""Evaluations and benchmarks: labeling, inverse kinematics, the whole pipeline."""

@@ -1,0 +1,249 @@
+"""The Labeler: one interface for RPA, PCA, PalmP and Multi-n (see bridge.labeling).
+
+Points are in mm in the tracker's right-handed frame. A left hand is mirrored (x -> -x) into a
+right hand first: the networks are trained on right hands only (left ones mirrored).
+
+Every method renders its views of a cloud into one batch, runs one inference per network, matches
+each view's prediction to the points (bridge.labeling.matching) and keeps the view of lowest
+total cost:
+
+- rpa: the view of largest spread among 10 random axes (random network);
+- pca: the canonical PCA view (PCA network);
+- multi: n views along directions spread over the sphere (random network), default n = 20;
+- palmp: the triad is found among the unlabeled points, from two independent hypotheses: the
+  points the PCA view labels as the triad, and the best geometric triangle match
+  (bridge.labeling.triad); each hypothesis that passes the side-length check gives one PalmP
+  view (PalmP network); the PCA view competes too. No triad: falls back to multi.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from ..errors import InvalidFrame, ModelError
+from ..markerset import MarkerSet, default_markerset
+from . import image
+from .corruption import mirror_x
+from .matching import DEFAULT_GATE_MM, match
+from .model import DEFAULT_MODELS, LabelModel
+from .projection import palm_frames, pca_frames, random_frames, sphere_frames, in_plane_spread
+from .triad import DEFAULT_TOL_MM, find_triads
+
+METHODS = ("rpa", "pca", "palmp", "multi")
+MIN_POINTS = 4
+MAX_POINTS = 64
+"""A hand cloud with more points is rejected (InvalidFrame): split hands before labeling."""
+
+
+class LabelResult(NamedTuple):
+    """labels (N,): marker-set index per input point, -1 unlabeled (ghost, gated, non-finite);
+    cost_mm2: total matching cost of the chosen view; method: what produced the labels."""
+
+    labels: np.ndarray
+    cost_mm2: float
+    method: str
+
+
+@dataclass
+class _Cloud:
+    points: np.ndarray  # (n, 3) mm, finite, right-handed (mirrored if left)
+    rows: np.ndarray  # indices of these points in the caller's array
+    known: np.ndarray | None
+    best: LabelResult | None = None
+
+    def offer(self, labels: np.ndarray, cost: float, method: str) -> None:
+        if self.best is None or cost < self.best.cost_mm2:
+            self.best = LabelResult(labels, cost, method)
+
+
+@dataclass
+class StageTimes:
+    """Accumulated wall time per labeling stage, nanoseconds (reset by the caller)."""
+
+    image_ns: int = 0
+    inference_ns: int = 0
+    matching_ns: int = 0
+    triad_ns: int = 0
+    views: int = 0
+
+    def reset(self) -> None:
+        """Zero every counter."""
+        self.image_ns = self.inference_ns = self.matching_ns = self.triad_ns = self.views = 0
+
+
+class Labeler:
+    """Labels unlabeled hand clouds with the shipped (or given) networks."""
+
+    def __init__(
+        self,
+        models: dict[str, LabelModel],
+        markerset: MarkerSet | None = None,
+        gate_mm: float = DEFAULT_GATE_MM,
+        multi_views: int = 20,
+        rpa_axes: int = 10,
+        triad_tol_mm: float = DEFAULT_TOL_MM,
+        seed: int = 0,
+    ) -> None:
+        self.markerset = markerset or default_markerset()
+        for name, m in models.items():
+            if m.card.n_markers != len(self.markerset) or m.card.markerset != self.markerset.name:
+                raise ModelError(
+                    f"model {m.path} is for marker set {m.card.markerset!r} "
+                    f"({m.card.n_markers} markers), not {self.markerset.name!r}"
+                )
+        self.models = models
+        self.gate_mm = gate_mm
+        self.multi_frames = sphere_frames(multi_views)
+        self.rpa_axes = rpa_axes
+        self.triad_tol_mm = triad_tol_mm
+        self.rng = np.random.default_rng(seed)
+        self.times = StageTimes()
+
+    @classmethod
+    def from_models(cls, models_dir: str | Path = DEFAULT_MODELS, threads: int = 1,
+                    **kwargs) -> Labeler:
+        """Load ``rpa``, ``pca`` and ``palmp`` networks from a folder of ONNX files + cards."""
+        models_dir = Path(models_dir)
+        kinds = {"rpa": "rpa", "pca": "pca", "palmp": "palmp"}
+        missing = [k for k in kinds if not (models_dir / f"{k}.onnx").exists()]
+        if missing:
+            raise ModelError(f"{models_dir}: missing models {missing} (train with "
+                             "`handbridge train`, see models/README.md)")
+        return cls({k: LabelModel(models_dir / f"{f}.onnx", threads) for k, f in kinds.items()},
+                   **kwargs)
+
+    # -- public ---------------------------------------------------------------------------
+    def label(self, points_mm: np.ndarray, method: str = "palmp", side: str = "right",
+              known: np.ndarray | None = None) -> LabelResult:
+        """Label one hand cloud (N, 3) mm; see the module docstring for the methods."""
+        return self.label_many([points_mm], method, [side], [known])[0]
+
+    def label_many(self, clouds: list[np.ndarray], method: str = "palmp",
+                   sides: list[str] | None = None,
+                   known: list[np.ndarray | None] | None = None) -> list[LabelResult]:
+        """Label several hand clouds with one batched inference per network."""
+        if method not in METHODS:
+            raise ValueError(f"unknown labeling method {method!r}; known: {METHODS}")
+        sides = sides or ["right"] * len(clouds)
+        known = known or [None] * len(clouds)
+        prepared = [self._prepare(c, s, k) for c, s, k in zip(clouds, sides, known)]
+        work = [c for c in prepared if len(c.points) >= MIN_POINTS]
+        if method == "rpa":
+            self._views(work, "rpa", [self._rpa_frame(c.points)[None] for c in work], "rpa")
+        elif method == "pca":
+            self._views(work, "pca", [pca_frames(c.points[None]) for c in work], "pca")
+        elif method == "multi":
+            self._multi(work)
+        else:
+            self._palmp(work)
+        return [self._result(c, len(p)) for c, p in zip(prepared, clouds)]
+
+    # -- stages ---------------------------------------------------------------------------
+    def _multi(self, clouds: list[_Cloud]) -> None:
+        self._views(clouds, "rpa", [self.multi_frames] * len(clouds), "multi")
+
+    def _palmp(self, clouds: list[_Cloud]) -> None:
+        self._views(clouds, "pca", [pca_frames(c.points[None]) for c in clouds], "pca")
+        frames, fallback = [], []
+        tri = self.markerset.triad_indices
+        t0 = time.perf_counter_ns()
+        for c in clouds:
+            hyps = self._triad_hypotheses(c, tri)
+            if hyps:
+                pts = np.broadcast_to(c.points, (len(hyps),) + c.points.shape)
+                frames.append(palm_frames(pts, c.points[np.array(hyps)]))
+            else:
+                frames.append(None)
+                fallback.append(c)
+        self.times.triad_ns += time.perf_counter_ns() - t0
+        with_triad = [(c, f) for c, f in zip(clouds, frames) if f is not None]
+        self._views([c for c, _ in with_triad], "palmp", [f for _, f in with_triad], "palmp")
+        self._multi(fallback)
+
+    def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
+        hyps: list[tuple[int, ...]] = []
+        labels = c.best.labels if c.best is not None else None
+        sides = np.asarray(self.markerset.triad_sides_mm)
+        if labels is not None:
+            where = [np.flatnonzero(labels == t) for t in tri]
+            if all(len(w) == 1 for w in where):
+                h = tuple(int(w[0]) for w in where)
+                p = c.points[list(h)]
+                d = np.linalg.norm(p[[0, 1, 0]] - p[[1, 2, 2]], axis=1)
+                s = np.clip(d @ sides / (sides @ sides), 0.75, 1.35)
+                if np.abs(d - s * sides).max() <= self.triad_tol_mm:
+                    hyps.append(h)
+        for m in find_triads(c.points, self.markerset.triad_sides_mm, 1, self.triad_tol_mm):
+            if m.indices not in hyps:
+                hyps.append(m.indices)
+        return hyps
+
+    def _rpa_frame(self, points: np.ndarray) -> np.ndarray:
+        frames = random_frames(self.rpa_axes, self.rng)
+        return frames[int(np.argmax(in_plane_spread(points, frames)))]
+
+    def _views(self, clouds: list[_Cloud], model: str, frames: list[np.ndarray],
+               method: str) -> None:
+        """Render every cloud through its frames, one inference, keep each cloud's best view."""
+        if not clouds:
+            return
+        counts = [len(f) for f in frames]
+        p = max(len(c.points) for c in clouds)
+        pts = np.full((sum(counts), p, 3), np.nan)
+        owner = np.repeat(np.arange(len(clouds)), counts)
+        for i, c in enumerate(clouds):
+            pts[owner == i, : len(c.points)] = c.points
+        fr = np.concatenate(frames)
+        t0 = time.perf_counter_ns()
+        imgs, coords, norm = image.depth_images(pts, fr)
+        t1 = time.perf_counter_ns()
+        pred = self.models[model].predict(imgs)
+        t2 = time.perf_counter_ns()
+        scale = norm.mm_per_unit()
+        for v in range(len(fr)):
+            c = clouds[owner[v]]
+            n = len(c.points)
+            m = match(pred[v] * scale[v], coords[v, :n] * scale[v], self.gate_mm, c.known)
+            c.offer(m.labels, m.cost_mm2, method)
+        t3 = time.perf_counter_ns()
+        self.times.image_ns += t1 - t0
+        self.times.inference_ns += t2 - t1
+        self.times.matching_ns += t3 - t2
+        self.times.views += len(fr)
+
+    # -- input / output -------------------------------------------------------------------
+    def _prepare(self, points: np.ndarray, side: str, known: np.ndarray | None) -> _Cloud:
+        points = np.asarray(points, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise InvalidFrame(f"a hand cloud must have shape (N, 3), got {points.shape}")
+        if len(points) > MAX_POINTS:
+            raise InvalidFrame(f"{len(points)} points in one hand cloud (at most {MAX_POINTS}); "
+                               "split the hands first")
+        if side not in ("left", "right"):
+            raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+        rows = np.flatnonzero(np.isfinite(points).all(axis=1))
+        pts = points[rows]
+        if side == "left":
+            pts = mirror_x(pts)
+        if known is not None:
+            known = np.asarray(known, dtype=np.int64)
+            if known.shape != (len(points),):
+                raise InvalidFrame(f"known must have shape ({len(points)},), got {known.shape}")
+            known = known[rows]
+            labels = known[known >= 0]
+            if np.any(labels >= len(self.markerset)) or len(set(labels)) != len(labels):
+                raise InvalidFrame(f"known labels must be distinct marker indices, got {labels}")
+        return _Cloud(pts, rows, known)
+
+    @staticmethod
+    def _result(c: _Cloud, n: int) -> LabelResult:
+        labels = np.full(n, -1, dtype=np.int64)
+        if c.best is None:
+            return LabelResult(labels, float("inf"), "none")
+        labels[c.rows] = c.best.labels
+        return LabelResult(labels, c.best.cost_mm2, c.best.method)

@@ -1,0 +1,112 @@
+"""The Labeler with the shipped models on User 4 frames (a user the models never saw)."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from bridge.errors import InvalidFrame, ModelError
+from bridge.labeling import Labeler
+from bridge.labeling.corruption import mirror_x, occlude, unlabeled_cloud
+
+from .conftest import MODELS
+
+
+def accuracy(labeler, frames, method, occluded=0, n_ghosts=0, seed=0):
+    rng = np.random.default_rng(seed)
+    right = total = 0
+    for f in frames:
+        pts, truth = unlabeled_cloud(occlude(f, occluded, rng), n_ghosts, rng)
+        labels = labeler.label(pts, method).labels
+        right += (labels == truth)[truth >= 0].sum()
+        total += (truth >= 0).sum()
+    return right / total
+
+
+@pytest.mark.parametrize(("method", "floor"), [("palmp", 0.97), ("pca", 0.9), ("multi", 0.9)])
+def test_accuracy_on_an_unseen_user(labeler, user4_frames, method, floor):
+    assert accuracy(labeler, user4_frames[::15], method) >= floor
+
+
+def test_palmp_with_occlusion_and_ghosts(labeler, user4_frames):
+    assert accuracy(labeler, user4_frames[::20], "palmp", occluded=3) >= 0.9
+    assert accuracy(labeler, user4_frames[::20], "palmp", n_ghosts=2) >= 0.9
+
+
+def test_a_left_hand_is_labeled_like_its_mirror_image(labeler, user4_frames):
+    rng = np.random.default_rng(1)
+    pts, _ = unlabeled_cloud(user4_frames[7], 0, rng)
+    right = labeler.label(pts, "palmp", side="right")
+    left = labeler.label(mirror_x(pts), "palmp", side="left")
+    np.testing.assert_array_equal(left.labels, right.labels)
+
+
+def test_label_many_matches_label(labeler, user4_frames):
+    rng = np.random.default_rng(2)
+    clouds = [unlabeled_cloud(f, 1, rng)[0] for f in user4_frames[:4]]
+    for method in ("pca", "palmp", "multi"):
+        many = labeler.label_many(clouds, method)
+        for c, r in zip(clouds, many):
+            np.testing.assert_array_equal(r.labels, labeler.label(c, method).labels)
+
+
+def test_non_finite_points_stay_unlabeled_and_the_rest_is_labeled(labeler, user4_frames):
+    pts = user4_frames[0].copy()
+    pts[3] = np.nan
+    pts[5, 1] = np.inf
+    r = labeler.label(pts, "palmp")
+    assert r.labels[3] == -1 and r.labels[5] == -1
+    assert (r.labels[np.r_[0:3, 4, 6:19]] == np.r_[0:3, 4, 6:19]).mean() > 0.9
+
+
+def test_degenerate_inputs_have_defined_results(labeler, user4_frames):
+    empty = labeler.label(np.empty((0, 3)), "palmp")
+    assert empty.labels.shape == (0,) and empty.method == "none"
+    few = labeler.label(user4_frames[0][:3], "multi")
+    np.testing.assert_array_equal(few.labels, -1)
+    dup = labeler.label(np.concatenate([user4_frames[0], user4_frames[0][:4]]), "palmp")
+    used = dup.labels[dup.labels >= 0]
+    assert len(used) == len(set(used)) <= 19
+
+
+def test_forty_points_get_at_most_one_point_per_label(labeler, user4_frames):
+    rng = np.random.default_rng(3)
+    pts, truth = unlabeled_cloud(user4_frames[10], 21, rng)
+    assert len(pts) == 40
+    r = labeler.label(pts, "palmp")
+    used = r.labels[r.labels >= 0]
+    assert len(used) == len(set(used))
+
+
+def test_bad_shapes_and_sizes_are_rejected(labeler):
+    with pytest.raises(InvalidFrame, match="500 points"):
+        labeler.label(np.zeros((500, 3)))
+    with pytest.raises(InvalidFrame, match="shape"):
+        labeler.label(np.zeros((19, 2)))
+    with pytest.raises(ValueError, match="unknown labeling method"):
+        labeler.label(np.zeros((19, 3)), method="vgg")
+    with pytest.raises(ValueError, match="side"):
+        labeler.label(np.zeros((19, 3)), side="up")
+
+
+def test_known_labels_are_kept(labeler, user4_frames):
+    pts = user4_frames[0]
+    known = np.full(19, -1)
+    known[:5] = [0, 1, 2, 3, 4]
+    r = labeler.label(pts, "palmp", known=known)
+    np.testing.assert_array_equal(r.labels[:5], [0, 1, 2, 3, 4])
+    with pytest.raises(InvalidFrame, match="distinct"):
+        labeler.label(pts, known=np.r_[[1, 1], np.full(17, -1)])
+
+
+def test_missing_or_foreign_models_are_refused(tmp_path):
+    with pytest.raises(ModelError, match="missing models"):
+        Labeler.from_models(tmp_path)
+    for f in MODELS.glob("*.onnx"):
+        shutil.copy(f, tmp_path)
+        card = json.loads(f.with_suffix(".json").read_text())
+        card["markerset"] = "other"
+        (tmp_path / f.with_suffix(".json").name).write_text(json.dumps(card))
+    with pytest.raises(ModelError, match="marker set 'other'"):
+        Labeler.from_models(tmp_path)
