@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MissingMarkers
+from ..errors import MissingMarkers, RecordingError
 from ..markerset import MarkerSet
 
 _PREFIX = re.compile(r"^(?:.*:)?(?:\d+_)?")
@@ -44,15 +44,23 @@ class Recording:
     def __post_init__(self) -> None:
         self.frames = np.asarray(self.frames, dtype=np.float64)
         if self.frames.ndim != 3 or self.frames.shape[2] != 3:
-            raise ValueError(f"frames must have shape (F, M, 3), got {self.frames.shape}")
+            raise RecordingError(f"frames must have shape (F, M, 3), got {self.frames.shape}")
         if self.frames.shape[1] != len(self.names):
-            raise ValueError(
+            raise RecordingError(
                 f"{self.frames.shape[1]} marker columns but {len(self.names)} names"
             )
-        if not self.rate_hz > 0:
-            raise ValueError(f"frame rate must be positive, got {self.rate_hz}")
+        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
+            raise RecordingError(
+                f"{self.path or 'recording'}: frame rate must be positive, got {self.rate_hz}"
+            )
         self.frames[~np.isfinite(self.frames)] = np.nan
         self.labels = [marker_label(n) for n in self.names]
+        repeated = sorted({lab for lab in self.labels if self.labels.count(lab) > 1})
+        if repeated:
+            raise RecordingError(
+                f"{self.path or 'recording'}: marker labels repeat ({', '.join(repeated)}): "
+                "one hand per recording (export each hand asset to its own file)"
+            )
         if self.side is None:
             hint = " ".join([str(self.path or "")] + self.names[:1])
             self.side = side_from_name(hint)
@@ -74,4 +82,6 @@ class Recording:
 
     def unknown_markers(self, markerset: MarkerSet) -> list[str]:
         """Names in the file that the marker set does not define."""
-        return [n for n, lab in zip(self.names, self.labels) if lab not in markerset.names]
+        return [
+            n for n, lab in zip(self.names, self.labels, strict=True) if lab not in markerset.names
+        ]

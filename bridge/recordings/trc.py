@@ -3,6 +3,11 @@
 Layout: a ``PathFileType`` line, a header-name line, a header-value line (DataRate, Units,
 ...), a line ``Frame# Time Name1 (tab tab) Name2 ...``, a line ``X1 Y1 Z1 ...``, then one row per
 frame. Empty cells mean a missing marker. Units ``mm``, ``cm`` or ``m`` are converted to mm.
+
+Bad input raises RecordingError naming ``file:line``: a missing file, no PathFileType header,
+no marker names, an unknown unit, no positive DataRate, a row with fewer coordinates than
+markers (a truncated file), a cell that is not a number, no frames. ``NumFrames`` is not
+checked (han2018 files often declare more frames than they hold).
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ def _header(lines: list[str], path: Path) -> tuple[dict[str, str], list[str]]:
     if len(lines) < 5 or not lines[0].startswith("PathFileType"):
         raise RecordingError(f"{path}: not a TRC file (no PathFileType header)")
     keys, values = lines[1].rstrip("\r\n").split("\t"), lines[2].rstrip("\r\n").split("\t")
-    header = dict(zip((k.strip() for k in keys), (v.strip() for v in values)))
+    header = dict(zip((k.strip() for k in keys), (v.strip() for v in values), strict=False))
     cells = lines[3].rstrip("\r\n").split("\t")[2:]
     names = [c.strip() for c in cells[::3] if c.strip()]
     if not names:
@@ -32,7 +37,10 @@ def _header(lines: list[str], path: Path) -> tuple[dict[str, str], list[str]]:
 def read_trc(path: str | Path) -> Recording:
     """Read a TRC file into a Recording (mm, NaN for missing)."""
     path = Path(path)
-    lines = path.read_text(errors="replace").splitlines()
+    try:
+        lines = path.read_text(errors="replace").splitlines()
+    except OSError as exc:
+        raise RecordingError(f"{path}: {exc.strerror or exc}") from None
     header, names = _header(lines, path)
     unit = header.get("Units", "mm").lower()
     if unit not in UNIT_TO_MM:
@@ -58,6 +66,6 @@ def read_trc(path: str | Path) -> Recording:
     if not rows:
         raise RecordingError(f"{path}: no frames")
     frames = np.asarray(rows, dtype=np.float64).reshape(len(rows), m, 3) * UNIT_TO_MM[unit]
-    if not np.isfinite(rate):
-        raise RecordingError(f"{path}: no frame rate in the header")
+    if not (np.isfinite(rate) and rate > 0):
+        raise RecordingError(f"{path}: no positive frame rate in the header (DataRate)")
     return Recording(frames=frames, names=names, rate_hz=rate, path=path)
