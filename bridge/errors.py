@@ -87,6 +87,14 @@ class IKInputError(HandbridgeError, ValueError):
     """Marker input the IK cannot take (wrong shape or dtype); missing markers are NaN, not this."""
 
 
+class TrackerConfigError(HandbridgeError, ValueError):
+    """Tracker or hand-splitting settings out of range (the message echoes the bad value)."""
+
+
+class ServiceConfigError(HandbridgeError, ValueError):
+    """A bridge settings file or flag that cannot be applied (unknown key, bad value)."""
+
+
 class ClientError(HandbridgeError):
     """A pose-client call that cannot be answered (bad argument, no bridge answered, closed)."""
 

@@ -1,0 +1,227 @@
+"""Split one unlabeled cloud (N, 3) mm into hands, and tell a left hand from a right one.
+
+Hands already tracked claim the points within ``track_gate_mm`` of their markers (predicted or
+last seen). The remaining points are grouped by single linkage: two points within ``link_mm``
+are in the same group (within one han2018 hand the longest link needed is 58 mm; two hands
+closer than that would merge, so a group with far more points than one hand is cut in two by
+2-means). The largest groups of at least ``min_points`` are the hands; the other groups (a
+fingertip whose neighbours are occluded) join the nearest hand within ``attach_mm``; the rest
+(far ghosts) join none.
+
+Why not the back-of-hand triads: on han2018 User 4 the best triad candidate among one hand's 19
+markers is the real triad in only 13-19 % of frames (many finger triangles match the template
+within the 2.5 mm side noise), and its chirality is then right by chance only.
+
+Side of a new hand: with one hand configured, that one; with two and one tracked, the other;
+with two new, the group further along ``left_direction`` (tracker frame, unit-free; default -x)
+is the left hand. A single new group with both hands lost is the side whose last seen position
+is nearest, or by the sign of its centroid along ``left_direction`` if none was seen yet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+
+from ..errors import TrackerConfigError
+
+SIDES = ("left", "right")
+
+
+@dataclass(frozen=True)
+class SplitConfig:
+    """How to split a cloud into hands (lengths in mm).
+
+    sides: the hands expected, one or two distinct of "left"/"right", in hand order.
+    track_gate_mm: a point joins a tracked hand only within this distance of one of its markers.
+    link_mm: single-linkage distance that groups the points of one hand.
+    attach_mm: a group too small to be a hand joins the nearest hand within this distance.
+    min_points: a new hand needs at least this many points.
+    max_points: a group with more points than this is two hands touching (cut by 2-means).
+    left_direction: (3,) direction in the tracker frame towards the subject's left.
+    """
+
+    sides: tuple[str, ...] = ("right",)
+    track_gate_mm: float = 60.0
+    link_mm: float = 65.0
+    attach_mm: float = 100.0
+    min_points: int = 5
+    max_points: int = 28
+    left_direction: tuple[float, float, float] = (-1.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if not 1 <= len(self.sides) <= 2 or len(set(self.sides)) != len(self.sides) or any(
+            s not in SIDES for s in self.sides
+        ):
+            raise TrackerConfigError(
+                f"sides must be one or two distinct of {SIDES}, got {self.sides!r}"
+            )
+        for name in ("track_gate_mm", "link_mm", "attach_mm"):
+            if not getattr(self, name) > 0:
+                raise TrackerConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not isinstance(self.min_points, int) or self.min_points < 3:
+            raise TrackerConfigError(f"min_points must be an integer >= 3, got {self.min_points!r}")
+        if not isinstance(self.max_points, int) or self.max_points < 2 * self.min_points:
+            raise TrackerConfigError(
+                f"max_points must be an integer >= 2 * min_points, got {self.max_points!r}"
+            )
+        d = np.asarray(self.left_direction, dtype=float)
+        if d.shape != (3,) or not np.isfinite(d).all() or not np.linalg.norm(d) > 0:
+            raise TrackerConfigError(
+                f"left_direction must be a non-zero 3-vector, got {self.left_direction!r}"
+            )
+
+
+class HandCluster(NamedTuple):
+    """The points of one hand: indices into the cloud; ``new`` when not from tracking."""
+
+    side: str
+    indices: np.ndarray
+    new: bool
+
+
+def side_score(points: np.ndarray, triad: tuple[int, int, int], members: np.ndarray) -> float:
+    """Chirality of labeled markers: triad normal . (members centroid - triad centroid), mm.
+
+    triad: the indices of the labeled back-of-hand markers in marker-set order. Positive on a
+    han19 right hand in 99.9 % of han2018 User 4 frames, negative on a left hand (a mirror
+    image). Only meaningful once the triad is labeled.
+    """
+    p0, p1, p2 = points[list(triad)]
+    normal = np.cross(p1 - p0, p2 - p0)
+    norm = float(np.linalg.norm(normal))
+    if norm == 0.0 or len(members) == 0:
+        return 0.0
+    centre = points[members].mean(axis=0) - (p0 + p1 + p2) / 3.0
+    return float(normal @ centre) / norm
+
+
+def side_from_triad(
+    points: np.ndarray, triad: tuple[int, int, int], members: np.ndarray, right_sign: int = 1
+) -> str:
+    """"right" or "left" from the chirality of labeled markers (see ``side_score``)."""
+    return "right" if side_score(points, triad, members) * right_sign >= 0 else "left"
+
+
+def _nearest(points: np.ndarray, anchors: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """For each point: index of the anchor set with the nearest anchor, and that distance."""
+    best = np.full(len(points), np.inf)
+    which = np.full(len(points), -1, dtype=np.int64)
+    for h, a in enumerate(anchors):
+        if len(a) == 0:
+            continue
+        diff = points[:, None, :] - a[None, :, :]
+        d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff).min(axis=1))
+        closer = d < best
+        best[closer], which[closer] = d[closer], h
+    return which, best
+
+
+def _two_means(points: np.ndarray, iterations: int = 10) -> np.ndarray:
+    """(N,) 0/1: a 2-means cut of points, seeded by the two points farthest apart."""
+    diff = points[:, None, :] - points[None, :, :]
+    d = np.einsum("ijk,ijk->ij", diff, diff)
+    i, j = np.unravel_index(int(np.argmax(d)), d.shape)
+    centres = points[[i, j]].astype(float)
+    part = np.zeros(len(points), dtype=np.int64)
+    for _ in range(iterations):
+        dist = ((points[:, None, :] - centres[None]) ** 2).sum(axis=-1)
+        part = np.argmin(dist, axis=1)
+        if part.min() == part.max():
+            break
+        centres = np.stack([points[part == k].mean(axis=0) for k in (0, 1)])
+    return part
+
+
+class HandSplitter:
+    """Divides clouds into the configured hands (see the module docstring)."""
+
+    def __init__(self, config: SplitConfig | None = None) -> None:
+        self.config = config or SplitConfig()
+        d = np.asarray(self.config.left_direction, dtype=float)
+        self._left = d / np.linalg.norm(d)
+
+    def split(
+        self,
+        points: np.ndarray,
+        anchors: dict[str, np.ndarray] | None = None,
+        last_seen: dict[str, np.ndarray] | None = None,
+    ) -> dict[str, HandCluster]:
+        """Hands in points (N, 3) mm, finite.
+
+        anchors: for each tracked side, marker positions (K, 3) mm of that hand (predicted or
+        last seen; NaN rows ignored). last_seen: for sides not tracked, where the hand was last
+        seen (3,) mm, to tell sides apart. Returns a cluster per side found; sides not found
+        are absent (that hand is lost this frame).
+        """
+        cfg = self.config
+        anchors = {s: a[np.isfinite(a).all(axis=1)] for s, a in (anchors or {}).items()}
+        tracked = [s for s in cfg.sides if s in anchors and len(anchors[s])]
+        out: dict[str, HandCluster] = {}
+        owner = np.full(len(points), -1, dtype=np.int64)
+        if tracked:
+            which, dist = _nearest(points, [anchors[s] for s in tracked])
+            near = dist <= cfg.track_gate_mm
+            owner[near] = which[near]
+            for h, side in enumerate(tracked):
+                out[side] = HandCluster(side, np.flatnonzero(owner == h), False)
+        lost = [s for s in cfg.sides if s not in tracked]
+        free = np.flatnonzero(owner < 0)
+        if lost and len(free) >= cfg.min_points:
+            groups = self._groups(points[free], len(lost))
+            sides = self._sides(points[free], groups, lost, last_seen or {})
+            for g, side in zip(groups, sides, strict=True):
+                if side is not None:
+                    out[side] = HandCluster(side, free[g], True)
+        return out
+
+    def _groups(self, pts: np.ndarray, wanted: int) -> list[np.ndarray]:
+        """Up to `wanted` hands among pts, as index arrays, largest first."""
+        cfg = self.config
+        diff = pts[:, None, :] - pts[None, :, :]
+        d2 = np.einsum("ijk,ijk->ij", diff, diff)
+        _, comp = connected_components(d2 <= cfg.link_mm**2, directed=False)
+        members = [np.flatnonzero(comp == c) for c in range(comp.max() + 1)]
+        members.sort(key=len, reverse=True)
+        if wanted == 2 and len(members[0]) > cfg.max_points and (
+            len(members) < 2 or len(members[1]) < cfg.min_points
+        ):
+            part = _two_means(pts[members[0]])
+            members = [members[0][part == 0], members[0][part == 1], *members[1:]]
+            members.sort(key=len, reverse=True)
+        n_hands = sum(len(m) >= cfg.min_points for m in members[:wanted])
+        hands, small = members[:n_hands], members[n_hands:]
+        if not hands:
+            return []
+        if small:
+            rest = np.concatenate(small)
+            which, dist = _nearest(pts[rest], [pts[h] for h in hands])
+            hands = [
+                np.concatenate([h, rest[(which == k) & (dist <= cfg.attach_mm)]])
+                for k, h in enumerate(hands)
+            ]
+        return hands
+
+    def _sides(
+        self, pts: np.ndarray, groups: list[np.ndarray], lost: list[str],
+        last_seen: dict[str, np.ndarray],
+    ) -> list[str | None]:
+        """A side for each new group (None: no side left for it)."""
+        if not groups:
+            return []
+        if len(lost) == 1:
+            return [lost[0]] + [None] * (len(groups) - 1)
+        centres = [pts[g].mean(axis=0) for g in groups]
+        along = [float(c @ self._left) for c in centres]
+        if len(groups) == 2:
+            return ["left", "right"] if along[0] >= along[1] else ["right", "left"]
+        seen = {
+            s: np.asarray(p) for s, p in last_seen.items() if s in lost and np.isfinite(p).all()
+        }
+        if seen:
+            side = min(seen, key=lambda s: float(np.linalg.norm(centres[0] - seen[s])))
+            return [side]
+        return ["left" if along[0] >= 0 else "right"]

@@ -1,0 +1,73 @@
+"""All hands of one marker source: split the cloud, then track each hand (positions in mm)."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .hands import HandSplitter
+from .tracker import HandTracker, TrackResult
+
+
+class HandFrame(NamedTuple):
+    """One hand in one frame: its side, the cloud indices of its points, the tracker's result."""
+
+    side: str
+    indices: np.ndarray
+    result: TrackResult
+
+
+class SceneTracker:
+    """Splits each cloud into the configured hands and runs one HandTracker per hand.
+
+    trackers: one per side of ``splitter.config.sides``.
+    """
+
+    def __init__(self, splitter: HandSplitter, trackers: dict[str, HandTracker]) -> None:
+        missing = set(splitter.config.sides) ^ set(trackers)
+        if missing:
+            raise ValueError(
+                f"one tracker per configured side {splitter.config.sides} needed, got "
+                f"{sorted(trackers)}"
+            )
+        self.splitter, self.trackers = splitter, trackers
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        """The configured sides, in hand order."""
+        return self.splitter.config.sides
+
+    def reset(self) -> None:
+        """Forget every hand's tracked labels (e.g. after the source restarted)."""
+        for t in self.trackers.values():
+            t.reset()
+
+    def anchors(self, t_ns: int) -> dict[str, np.ndarray]:
+        """For each tracked hand: predicted positions of carried labels, last seen of others."""
+        out = {}
+        for side, tr in self.trackers.items():
+            if tr.is_tracking:
+                pred = tr.predict(t_ns)
+                out[side] = np.where(np.isfinite(pred), pred, tr.last_seen_mm)
+        return out
+
+    def last_seen(self) -> dict[str, np.ndarray]:
+        """For each hand seen before: the centroid (3,) mm of its markers' last positions."""
+        out = {}
+        for side, tr in self.trackers.items():
+            seen = tr.last_seen_mm[np.isfinite(tr.last_seen_mm[:, 0])]
+            if len(seen):
+                out[side] = seen.mean(axis=0)
+        return out
+
+    def update(self, points_mm: np.ndarray, t_ns: int) -> list[HandFrame]:
+        """Track every configured hand in this frame's cloud (N, 3) mm; one HandFrame per side."""
+        clusters = self.splitter.split(points_mm, self.anchors(t_ns), self.last_seen())
+        frames = []
+        for side in self.sides:
+            cluster = clusters.get(side)
+            idx = cluster.indices if cluster is not None else np.empty(0, dtype=np.int64)
+            result = self.trackers[side].update(points_mm[idx], t_ns)
+            frames.append(HandFrame(side, idx, result))
+        return frames

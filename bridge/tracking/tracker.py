@@ -1,0 +1,389 @@
+"""Frame-to-frame marker labels for one hand: carry what is tracked, ask the CNN for the rest.
+
+Every frame, each label seen in the previous frame is predicted forward at constant velocity
+and matched to the new points by a minimum-cost assignment (squared distance, mm^2) within a
+gate (mm). A short local search then swaps pairs of matched labels where the prediction alone
+is ambiguous and the hand's learnt shape (running mean and spread of the distances between
+markers, mm) says the swapped labeling fits better. Points left unmatched (markers that
+reappear or are new) go to the labeler with the carried labels as ``known``; a hand with too
+few carried labels, a long time gap, or a labeling that fails the plausibility check is
+labeled from scratch, first with the configured method and then with the retry method
+("multi"). Positions are millimetres in the tracker's right-handed frame; times nanoseconds.
+
+The labeler and the plausibility check are passed in (any callables with the signatures below),
+so the tracker knows nothing of ONNX or Pinocchio.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from ..errors import TrackerConfigError
+
+SIDES = ("left", "right")
+_BIG = 1e12
+
+
+class LabelingLike(Protocol):
+    """What a labeler returns: ``labels`` (N,) int (-1 unlabeled) and the ``method`` used."""
+
+    labels: np.ndarray
+    method: str
+
+
+class LabelFn(Protocol):
+    """``labeler.label``: points (N, 3) mm -> labels; ``known`` (N,) int keeps trusted labels."""
+
+    def __call__(
+        self, points_mm: np.ndarray, *, method: str, side: str, known: np.ndarray | None = None
+    ) -> LabelingLike: ...
+
+
+CheckFn = Callable[[np.ndarray], tuple[bool, Any]]
+"""Plausibility check: labeled markers (M, 3) mm, NaN missing -> (plausible, payload)."""
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Settings of one hand's tracker (lengths in mm, times in seconds).
+
+    gate_mm: largest distance between a label's predicted position and the point it keeps.
+    min_tracked: fewer carried labels than this and the hand counts as lost (full relabel).
+    max_gap_s: a longer time between frames also counts as lost (the hand may have moved).
+    method / retry_method: CNN methods for relabeling and for the retry after a failed check.
+    shape_weight_mm2: weight of the shape term (in squared spreads) against the prediction
+    term (mm^2) when deciding a swap; 0 turns the swap search off.
+    swap_margin_mm2: only pairs whose swap costs the prediction less than this are tried.
+    shape_min_frames: frames a pair of markers must have been seen in before its distance
+    counts; shape_std_range_mm: spreads are clipped below by the first value and pairs more
+    variable than the second are ignored; shape_horizon: frames of the running average.
+    suspect_z2: a carried label whose distances to the other labels are off the learnt shape
+    by more than this mean squared z-score (z = deviation / spread) is released to the CNN.
+    ghost_gate_mm / ghost_recheck_frames: a point the CNN left unlabeled is not asked about
+    again while it stays within the gate of where it was, for that many frames at most.
+    """
+
+    gate_mm: float = 35.0
+    min_tracked: int = 5
+    max_gap_s: float = 0.25
+    method: str = "palmp"
+    retry_method: str = "multi"
+    shape_weight_mm2: float = 16.0
+    swap_margin_mm2: float = 600.0
+    shape_min_frames: int = 5
+    shape_std_range_mm: tuple[float, float] = (2.0, 6.0)
+    shape_horizon: int = 240
+    suspect_z2: float = 9.0
+    ghost_gate_mm: float = 8.0
+    ghost_recheck_frames: int = 30
+
+    def __post_init__(self) -> None:
+        for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
+            if not getattr(self, name) > 0:
+                raise TrackerConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2"):
+            if not getattr(self, name) >= 0:
+                raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        for name in ("min_tracked", "shape_min_frames", "shape_horizon", "ghost_recheck_frames"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise TrackerConfigError(f"{name} must be an integer >= 1, got {value!r}")
+        lo, hi = self.shape_std_range_mm
+        if not 0 < lo < hi:
+            raise TrackerConfigError(
+                f"shape_std_range_mm must be (low, high) with 0 < low < high, got "
+                f"{self.shape_std_range_mm!r}"
+            )
+
+
+class TrackResult(NamedTuple):
+    """One frame of one hand.
+
+    labels: (N,) int marker index per input point, -1 unlabeled. markers_mm: (M, 3) mm in
+    marker-set order, NaN where not labeled. state: "tracked" (all labels carried),
+    "relabeled" (some or all from the CNN), "implausible" (every labeling failed the check;
+    labels are the last attempt's), "lost" (no points). method: "tracking" or the CNN method
+    of the new labels. relabeled: points labeled by the CNN this frame. cnn_calls: labeler
+    calls this frame. check: the payload of the check on the returned labels (None if none ran).
+    """
+
+    labels: np.ndarray
+    markers_mm: np.ndarray
+    state: str
+    method: str
+    relabeled: int
+    cnn_calls: int
+    check: Any
+
+
+class _ShapeStats:
+    """Running mean and variance of the distances between every pair of labels (mm)."""
+
+    def __init__(self, n: int, horizon: int) -> None:
+        self.count = np.zeros((n, n))
+        self.mean = np.zeros((n, n))
+        self.var = np.zeros((n, n))
+        self.horizon = horizon
+
+    def update(self, markers: np.ndarray) -> None:
+        seen = np.isfinite(markers[:, 0])
+        d = _pairwise(markers)
+        both = seen[:, None] & seen[None, :]
+        np.fill_diagonal(both, False)
+        self.count[both] += 1.0
+        alpha = np.zeros_like(self.mean)
+        alpha[both] = 1.0 / np.minimum(self.count[both], self.horizon)
+        delta = np.where(both, d - self.mean, 0.0)
+        self.mean += alpha * delta
+        self.var = (1.0 - alpha) * (self.var + alpha * delta * delta)
+
+    def weights(self, min_frames: int, std_range: tuple[float, float]) -> np.ndarray:
+        """Inverse variance (1/mm^2) of pairs stable enough to count, 0 elsewhere."""
+        lo, hi = std_range
+        var = np.maximum(self.var, lo * lo)
+        w = 1.0 / var
+        w[(self.count < min_frames) | (self.var > hi * hi)] = 0.0
+        return w
+
+
+def _pairwise(p: np.ndarray) -> np.ndarray:
+    diff = p[:, None, :] - p[None, :, :]
+    return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+
+
+def _sq_dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    diff = a[:, None, :] - b[None, :, :]
+    return np.einsum("ijk,ijk->ij", diff, diff)
+
+
+class HandTracker:
+    """Labels of one hand's points, carried from frame to frame (see the module docstring).
+
+    label_fn: ``labeler.label`` or any callable of that signature. side: "left" or "right",
+    passed to the labeler. n_labels: markers in the marker set. check: plausibility check of a
+    labeling (None: every labeling is accepted).
+    """
+
+    def __init__(
+        self,
+        label_fn: LabelFn,
+        side: str,
+        n_labels: int,
+        config: TrackerConfig | None = None,
+        check: CheckFn | None = None,
+    ) -> None:
+        if side not in SIDES:
+            raise TrackerConfigError(f"side must be one of {SIDES}, got {side!r}")
+        if n_labels < 3:
+            raise TrackerConfigError(f"n_labels must be >= 3, got {n_labels!r}")
+        self.label_fn, self.side, self.n_labels = label_fn, side, n_labels
+        self.config = config or TrackerConfig()
+        self.check = check
+        self._shape = _ShapeStats(n_labels, self.config.shape_horizon)
+        self._pos = np.full((n_labels, 3), np.nan)
+        self._last_seen = np.full((n_labels, 3), np.nan)
+        self._vel = np.zeros((n_labels, 3))
+        self._t_ns: int | None = None
+        self._ghosts = np.empty((0, 3))
+        self._ghost_age = 0
+
+    # -- state ------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the tracked labels (the learnt shape is kept: it is the same glove)."""
+        self._pos[:] = np.nan
+        self._vel[:] = 0.0
+        self._t_ns = None
+        self._ghosts = np.empty((0, 3))
+
+    @property
+    def tracked(self) -> np.ndarray:
+        """(M,) bool: labels carried from the last frame."""
+        return np.isfinite(self._pos[:, 0])
+
+    @property
+    def is_tracking(self) -> bool:
+        """Whether enough labels are carried to track the next frame."""
+        return int(self.tracked.sum()) >= self.config.min_tracked
+
+    @property
+    def last_seen_mm(self) -> np.ndarray:
+        """(M, 3) mm: where each label was last seen (NaN: never since start)."""
+        return self._last_seen
+
+    def predict(self, t_ns: int) -> np.ndarray:
+        """(M, 3) mm: constant-velocity positions of the carried labels at t_ns (NaN others)."""
+        if self._t_ns is None:
+            return self._pos.copy()
+        dt = (t_ns - self._t_ns) * 1e-9
+        if dt <= 0.0:
+            return self._pos.copy()
+        return self._pos + self._vel * dt
+
+    # -- one frame --------------------------------------------------------------------------
+    def update(self, points_mm: np.ndarray, t_ns: int) -> TrackResult:
+        """Label this frame's points (N, 3) mm (finite) of this hand at tracker time t_ns."""
+        pts = np.asarray(points_mm, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise ValueError(f"points must have shape (N, 3), got {pts.shape}")
+        n = len(pts)
+        if n == 0:
+            self.reset()
+            return TrackResult(
+                np.empty(0, dtype=np.int64), np.full((self.n_labels, 3), np.nan), "lost",
+                "tracking", 0, 0, None,
+            )
+        cfg = self.config
+        calls = 0
+        labels: np.ndarray | None = None
+        gap = self._t_ns is None or abs(t_ns - self._t_ns) * 1e-9 > cfg.max_gap_s
+        if not gap and self.is_tracking:
+            carried, ghost = self._carry(pts, t_ns)
+            if int((carried >= 0).sum()) >= cfg.min_tracked:
+                pending = (carried < 0) & ~ghost
+                if pending.any():
+                    res = self.label_fn(pts, method=cfg.method, side=self.side, known=carried)
+                    calls += 1
+                    labels, method = _as_labels(res.labels, n), res.method
+                    relabeled = int(((labels >= 0) & (carried < 0)).sum())
+                    state = "relabeled" if relabeled else "tracked"
+                    if not relabeled:
+                        method = "tracking"
+                else:
+                    labels, method, relabeled, state = carried, "tracking", 0, "tracked"
+                ok, payload = self._check(labels, pts)
+                if ok:
+                    return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
+        for method in dict.fromkeys((cfg.method, cfg.retry_method)):
+            res = self.label_fn(pts, method=method, side=self.side, known=None)
+            calls += 1
+            labels = _as_labels(res.labels, n)
+            ok, payload = self._check(labels, pts)
+            if ok:
+                relabeled = int((labels >= 0).sum())
+                return self._accept(pts, t_ns, labels, "relabeled", res.method, relabeled, calls,
+                                    payload)
+        assert labels is not None
+        self.reset()
+        return TrackResult(labels, self._markers(labels, pts), "implausible", res.method,
+                           int((labels >= 0).sum()), calls, payload)
+
+    # -- internals ----------------------------------------------------------------------------
+    def _markers(self, labels: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        out = np.full((self.n_labels, 3), np.nan)
+        keep = labels >= 0
+        out[labels[keep]] = pts[keep]
+        return out
+
+    def _check(self, labels: np.ndarray, pts: np.ndarray) -> tuple[bool, Any]:
+        if self.check is None:
+            return True, None
+        return self.check(self._markers(labels, pts))
+
+    def _carry(self, pts: np.ndarray, t_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        """Labels carried by gated assignment, (N,) int -1 unmatched; and known ghosts (N,)."""
+        cfg = self.config
+        rows = np.flatnonzero(self.tracked)
+        pred = self.predict(t_ns)[rows]
+        cost = _sq_dist(pred, pts)
+        gate2 = cfg.gate_mm * cfg.gate_mm
+        gated = np.where(cost <= gate2, cost, _BIG)
+        r, c = linear_sum_assignment(gated)
+        keep = gated[r, c] < _BIG
+        r, c = r[keep], c[keep]
+        if len(r) >= 2:
+            w = self._shape.weights(cfg.shape_min_frames, cfg.shape_std_range_mm)
+            labs = rows[r]
+            w, mu = w[np.ix_(labs, labs)], self._shape.mean[np.ix_(labs, labs)]
+            if w.any():
+                if cfg.shape_weight_mm2 > 0:
+                    c = self._swap_search(w, mu, c, cost[r], pts, gate2)
+                if cfg.suspect_z2 > 0:
+                    sure = _shape_z2(w, mu, pts[c]) <= cfg.suspect_z2
+                    r, c = r[sure], c[sure]
+        carried = np.full(len(pts), -1, dtype=np.int64)
+        carried[c] = rows[r]
+        ghost = np.zeros(len(pts), dtype=bool)
+        if len(self._ghosts) and self._ghost_age < cfg.ghost_recheck_frames:
+            free = np.flatnonzero(carried < 0)
+            if len(free):
+                near = _sq_dist(pts[free], self._ghosts).min(axis=1)
+                ghost[free[near <= cfg.ghost_gate_mm**2]] = True
+        return carried, ghost
+
+    def _swap_search(
+        self, w: np.ndarray, mu: np.ndarray, cols: np.ndarray, cost_rows: np.ndarray,
+        pts: np.ndarray, gate2: float,
+    ) -> np.ndarray:
+        """Improve an assignment (label a -> point cols[a]) by swapping pairs of labels.
+
+        w, mu: (K, K) shape weights (1/mm^2) and mean distances (mm) between the K labels.
+        cost_rows: (K, N) squared distances of each label's prediction to every point.
+        Greedy: apply the best improving swap, up to three times.
+        """
+        cfg = self.config
+        cols = cols.copy()
+        k = len(cols)
+        idx = np.arange(k)
+        for _ in range(3):
+            pc = cost_rows[:, cols]  # pc[a, b]: label a to the point of label b
+            diag = pc[idx, idx]
+            d_pred = pc + pc.T - diag[:, None] - diag[None, :]
+            cand = (d_pred < cfg.swap_margin_mm2) & (pc <= gate2) & (pc.T <= gate2)
+            np.fill_diagonal(cand, False)
+            if not cand.any():
+                break
+            d = _pairwise(pts[cols])
+            err = w * (d - mu) ** 2  # (K, K) current shape errors
+            row_err = err.sum(axis=1)
+            # a[i, j] = sum_k w[i, k] (d[j, k] - mu[i, k])^2: label i moved to j's point
+            a = np.einsum("ik,ijk->ij", w, (d[None, :, :] - mu[:, None, :]) ** 2)
+            wm2 = w * mu * mu  # the k = j term of a[i, j] (d[j, j] = 0), not a real pair
+            d_shape = (a - wm2) + (a - wm2).T - (row_err[:, None] - err) - (row_err[None, :] - err)
+            total = np.where(cand, d_pred + cfg.shape_weight_mm2 * d_shape, np.inf)
+            best = int(np.argmin(total))
+            i, j = divmod(best, k)
+            if not total[i, j] < 0:
+                break
+            cols[i], cols[j] = cols[j], cols[i]
+        return cols
+
+    def _accept(
+        self, pts: np.ndarray, t_ns: int, labels: np.ndarray, state: str, method: str,
+        relabeled: int, calls: int, payload: Any,
+    ) -> TrackResult:
+        markers = self._markers(labels, pts)
+        seen = np.isfinite(markers[:, 0])
+        both = seen & self.tracked
+        if self._t_ns is not None and t_ns > self._t_ns:
+            dt = (t_ns - self._t_ns) * 1e-9
+            self._vel[both] = (markers[both] - self._pos[both]) / dt
+        self._vel[~both] = 0.0
+        self._pos = markers
+        self._last_seen[seen] = markers[seen]
+        self._t_ns = t_ns
+        self._shape.update(markers)
+        unlabeled = labels < 0
+        if calls:  # the CNN looked at every unlabeled point this frame
+            self._ghosts, self._ghost_age = pts[unlabeled], 0
+        else:
+            self._ghost_age += 1
+        return TrackResult(labels, markers, state, method, relabeled, calls, payload)
+
+
+def _shape_z2(w: np.ndarray, mu: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(K,) mean squared z-score of each label's distances to the others (0: no stable pair)."""
+    z2 = (w * (_pairwise(p) - mu) ** 2).sum(axis=1)
+    n = (w > 0).sum(axis=1)
+    return np.where(n > 0, z2 / np.maximum(n, 1), 0.0)
+
+
+def _as_labels(labels: Any, n: int) -> np.ndarray:
+    out = np.asarray(labels, dtype=np.int64)
+    if out.shape != (n,):
+        raise ValueError(f"labeler returned labels of shape {out.shape}, expected ({n},)")
+    return out

@@ -1,0 +1,77 @@
+"""Shared fixtures: demo recording, a labeler answering from ground truth, a free port.
+
+The demo recording is han2018 User 4 (see bridge/data/README.md).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bridge.markerset import default_markerset
+from bridge.recordings import load_recording
+
+
+def demo_path(side: str) -> Path:
+    """The shipped demo recording of one hand (300 frames, 120 Hz, mm)."""
+    return Path(str(resources.files("bridge").joinpath(f"data/demo_{side}.trc")))
+
+
+@pytest.fixture(scope="session")
+def markerset():
+    return default_markerset()
+
+
+@pytest.fixture(scope="session")
+def demo_frames(markerset) -> dict[str, np.ndarray]:
+    """{"left", "right"}: (300, 19, 3) mm in marker-set order."""
+    return {s: load_recording(demo_path(s)).in_markerset(markerset) for s in ("left", "right")}
+
+
+class TruthLabeler:
+    """A labeler for tests: labels every point from the ground truth the test sets first.
+
+    ``truth`` (N,) int is the true marker index of each point of the next call (-1: ghost).
+    Known labels are kept, as the real labeler does. ``wrong`` (optional callable) may corrupt
+    the answer: wrong(labels, method) -> labels. Every call is recorded in ``calls`` as
+    (method, side, known copy or None).
+    """
+
+    def __init__(self) -> None:
+        self.truth = np.empty(0, dtype=np.int64)
+        self.calls: list[tuple[str, str, np.ndarray | None]] = []
+        self.wrong = None
+
+    def label(self, points_mm, *, method, side, known=None):
+        assert len(points_mm) == len(self.truth), "set truth for this frame first"
+        self.calls.append((method, side, None if known is None else np.array(known)))
+        labels = self.truth.copy()
+        if known is not None:
+            keep = known >= 0
+            labels[keep] = known[keep]
+            taken = set(known[keep].tolist())
+            labels[~keep & np.isin(labels, list(taken))] = -1
+        if self.wrong is not None:
+            labels = self.wrong(labels, method)
+        return _Result(labels, method)
+
+
+class _Result:
+    def __init__(self, labels, method):
+        self.labels, self.method, self.cost_mm2 = labels, method, 0.0
+
+
+@pytest.fixture
+def truth_labeler() -> TruthLabeler:
+    return TruthLabeler()
+
+
+@pytest.fixture
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free a moment ago."""
+    from bridge.zenoh_config import free_tcp_port
+
+    return free_tcp_port()

@@ -1,0 +1,177 @@
+"""HandTracker on the shipped han2018 User 4 recording, with a labeler that answers from truth."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from bridge.errors import TrackerConfigError
+from bridge.tracking.tracker import HandTracker, TrackerConfig
+
+DT_NS = 8_333_333  # 120 Hz
+
+
+def cloud(frame, rng, ghosts=None):
+    """Shuffled finite points of a (19, 3) frame plus ghosts; returns (points, truth)."""
+    ghosts = np.empty((0, 3)) if ghosts is None else ghosts
+    vis = np.flatnonzero(np.isfinite(frame[:, 0]))
+    pts = np.concatenate([frame[vis], ghosts])
+    truth = np.concatenate([vis, np.full(len(ghosts), -1)])
+    order = rng.permutation(len(pts))
+    return pts[order], truth[order]
+
+
+def run(tracker, labeler, frames, rng, ghosts=None, t0=0):
+    """Track frames; returns (fraction of frames with every point right, results)."""
+    good, results = 0, []
+    for f, frame in enumerate(frames):
+        g = ghosts[f] if ghosts is not None else np.empty((0, 3))
+        pts, truth = cloud(frame, rng, g)
+        labeler.truth = truth
+        res = tracker.update(pts, t0 + f * DT_NS)
+        good += bool(np.array_equal(res.labels, truth))
+        results.append(res)
+    return good / len(frames), results
+
+
+def test_clean_recording_is_tracked_after_one_relabel(truth_labeler, demo_frames):
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    acc, results = run(tracker, truth_labeler, demo_frames["right"], np.random.default_rng(0))
+    assert results[0].state == "relabeled" and results[0].relabeled == 19
+    assert truth_labeler.calls[0][2] is None  # the first frame is a full relabel
+    tracked = sum(r.state == "tracked" and r.cnn_calls == 0 for r in results)
+    assert tracked >= 0.95 * len(results)
+    assert acc >= 0.99
+
+
+def test_learnt_shape_fixes_swaps_that_prediction_alone_makes(truth_labeler, demo_frames):
+    def swaps(config):
+        # a labeler that cannot fix anything: only tracking decides the labels after frame 0
+        tracker = HandTracker(truth_labeler.label, "right", 19, config)
+        _, results = run(tracker, truth_labeler, demo_frames["right"], np.random.default_rng(1))
+        return results
+
+    def errors(results):
+        truth = demo_frames["right"]
+        return sum(
+            not np.allclose(np.nan_to_num(r.markers_mm), np.nan_to_num(t)) for r, t in
+            zip(results, truth, strict=True)
+        )
+
+    plain = errors(swaps(TrackerConfig(shape_weight_mm2=0.0, suspect_z2=0.0)))
+    shaped = errors(swaps(TrackerConfig()))
+    assert shaped < plain
+
+
+def test_reappearing_markers_go_to_the_labeler_with_the_tracked_labels_known(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][:60].copy()
+    frames[20:30, [3, 6, 9]] = np.nan  # three fingertips occluded for 10 frames
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    acc, results = run(tracker, truth_labeler, frames, np.random.default_rng(2))
+    assert acc == 1.0
+    assert [r.state for r in results[20:30]] == ["tracked"] * 10
+    back = results[30]
+    assert back.state == "relabeled" and back.relabeled == 3 and back.cnn_calls == 1
+    method, side, known = truth_labeler.calls[-1]
+    assert (method, side) == ("palmp", "right")
+    assert known is not None and (known >= 0).sum() == 16  # the carried labels were passed
+    assert set(range(19)) - set(known[known >= 0].tolist()) == {3, 6, 9}
+
+
+def test_empty_frame_loses_the_hand_and_the_next_frame_is_a_full_relabel(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][:20].copy()
+    frames[10] = np.nan
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    _, results = run(tracker, truth_labeler, frames, np.random.default_rng(3))
+    assert results[10].state == "lost" and len(results[10].labels) == 0
+    assert results[11].state == "relabeled" and results[11].relabeled == 19
+    assert truth_labeler.calls[-1][2] is None
+
+
+def test_too_few_carried_labels_is_a_full_relabel(truth_labeler, demo_frames):
+    frames = demo_frames["right"][:12].copy()
+    frames[10, 4:] = np.nan  # 4 markers left: fewer than min_tracked = 5
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    _, results = run(tracker, truth_labeler, frames, np.random.default_rng(4))
+    assert truth_labeler.calls[-2][2] is None and results[10].state == "relabeled"
+
+
+def test_a_time_gap_is_a_full_relabel(truth_labeler, demo_frames):
+    tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(max_gap_s=0.1))
+    frames = demo_frames["right"]
+    rng = np.random.default_rng(5)
+    run(tracker, truth_labeler, frames[:5], rng)
+    n = len(truth_labeler.calls)
+    run(tracker, truth_labeler, frames[5:6], rng, t0=int(0.5e9))
+    assert len(truth_labeler.calls) == n + 1 and truth_labeler.calls[-1][2] is None
+
+
+def test_timestamps_going_backwards_predict_the_last_positions(truth_labeler, demo_frames):
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    frames = demo_frames["right"]
+    rng = np.random.default_rng(6)
+    run(tracker, truth_labeler, frames[:5], rng, t0=10 * DT_NS)
+    last = tracker.predict(10**9)
+    np.testing.assert_allclose(tracker.predict(0), tracker._pos)  # no extrapolation backwards
+    assert np.isfinite(last).all()
+    pts, truth = cloud(frames[5], rng)
+    truth_labeler.truth = truth
+    res = tracker.update(pts, 3 * DT_NS)  # earlier than the last frame
+    assert np.array_equal(res.labels, truth)
+
+
+def test_failed_check_relabels_then_retries_with_multi(truth_labeler, demo_frames):
+    verdicts = iter([True] * 5 + [False, False, True])
+    tracker = HandTracker(truth_labeler.label, "right", 19,
+                          check=lambda markers: (next(verdicts), "ik"))
+    rng = np.random.default_rng(7)
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:6], rng)
+    # frame 5: tracking rejected, palmp from scratch rejected, multi accepted
+    assert [(m, k is None) for m, _, k in truth_labeler.calls[-2:]] == [
+        ("palmp", True), ("multi", True)]
+    assert results[5].state == "relabeled" and results[5].method == "multi"
+    assert results[5].check == "ik" and results[5].cnn_calls == 2
+
+
+def test_every_labeling_implausible_resets_the_track(truth_labeler, demo_frames):
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=lambda m: (False, None))
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:2],
+                     np.random.default_rng(8))
+    assert [r.state for r in results] == ["implausible", "implausible"]
+    assert not tracker.is_tracking
+    assert all(k is None for _, _, k in truth_labeler.calls)  # never tracked: always full
+
+
+def test_a_static_ghost_is_not_sent_to_the_labeler_every_frame(truth_labeler, demo_frames):
+    frames = demo_frames["right"][:40]
+    ghost = np.array([[500.0, 500.0, 500.0]])
+    tracker = HandTracker(truth_labeler.label, "right", 19,
+                          TrackerConfig(ghost_recheck_frames=30))
+    acc, results = run(tracker, truth_labeler, frames, np.random.default_rng(9),
+                       ghosts=[ghost] * len(frames))
+    assert acc == 1.0
+    calls = [i for i, r in enumerate(results) if r.cnn_calls]
+    assert calls[0] == 0 and len(calls) <= 3  # asked again only after 30 frames
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"gate_mm": 0.0}, {"min_tracked": 0}, {"shape_weight_mm2": -1.0},
+    {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5},
+])
+def test_bad_config_is_rejected_with_the_value(kwargs):
+    with pytest.raises(TrackerConfigError, match=re.escape(repr(next(iter(kwargs.values()))))):
+        TrackerConfig(**kwargs)
+
+
+def test_bad_side_and_bad_points_are_rejected(truth_labeler):
+    with pytest.raises(TrackerConfigError, match="'up'"):
+        HandTracker(truth_labeler.label, "up", 19)
+    tracker = HandTracker(truth_labeler.label, "left", 19)
+    with pytest.raises(ValueError, match=r"\(4, 2\)"):
+        tracker.update(np.zeros((4, 2)), 0)
