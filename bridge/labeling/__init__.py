@@ -15,3 +15,8 @@ Public API::
 ``known`` (N,) int, -1 where unknown, keeps labels a tracker already trusts: those points keep
 their label and only the others are assigned, among the labels not in use.
 """
+
+from .labeler import METHODS, LabelResult, Labeler
+from .triad import TriadMatch, find_triad, find_triads
+
+__all__ = ["METHODS", "LabelResult", "Labeler", "TriadMatch", "find_triad", "find_triads"]

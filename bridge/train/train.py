@@ -62,6 +62,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--val-frames", type=int, default=TrainConfig.val_frames)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    p.add_argument("--stop-after", type=int, help="epochs to run in this call (resume later)")
 
 
 def build_network(cfg: TrainConfig) -> LabelNet:
@@ -95,8 +96,12 @@ def _predict(net: LabelNet, images: np.ndarray, batch_size: int = 512) -> np.nda
     return np.concatenate(out)
 
 
-def train(cfg: TrainConfig, out: Path, threads: int = 2) -> Path:
-    """Train (or resume) a network; returns the path of the best checkpoint."""
+def train(cfg: TrainConfig, out: Path, threads: int = 2, stop_after: int | None = None) -> Path:
+    """Train (or resume) a network; returns the path of the best checkpoint.
+
+    stop_after: leave after this many epochs in this call (to fit a time slot); a later call
+    resumes where this one stopped.
+    """
     torch.set_num_threads(threads)
     out.mkdir(parents=True, exist_ok=True)
     ms = default_markerset()
@@ -124,7 +129,8 @@ def train(cfg: TrainConfig, out: Path, threads: int = 2) -> Path:
         start, history = ck["epoch"] + 1, ck["history"]
         best = max((h["val_marker_accuracy"] for h in history), default=-1.0)
         log.info("resumed from %s at epoch %d", last, start)
-    for epoch in range(start, cfg.epochs):
+    end = cfg.epochs if stop_after is None else min(cfg.epochs, start + stop_after)
+    for epoch in range(start, end):
         rng = np.random.default_rng([cfg.seed, epoch])
         net.train()
         t0, losses = time.perf_counter(), []
@@ -176,6 +182,6 @@ def run(args: argparse.Namespace) -> int:
         convs_per_block=args.convs_per_block, hidden=args.hidden, val_frames=args.val_frames,
         seed=args.seed,
     )
-    best = train(cfg, args.out or Path("runs") / args.method, args.threads)
+    best = train(cfg, args.out or Path("runs") / args.method, args.threads, args.stop_after)
     print(f"best checkpoint: {best}")
     return 0

@@ -1,4 +1,4 @@
-"""Fixtures for the labeling tests: a few hundred frames of han2018 User 4 (shipped demo data)."""
+"""Fixtures for the labeling tests: User 4 frames (shipped demo data, never seen in training)."""
 
 from __future__ import annotations
 
@@ -8,27 +8,14 @@ import numpy as np
 import pytest
 
 from bridge.labeling.corruption import mirror_x
-from bridge.markerset import default_markerset
-from bridge.recordings import load_recording
 
-DATA = Path(__file__).resolve().parents[2] / "bridge" / "data"
 MODELS = Path(__file__).resolve().parents[2] / "models"
 
 
 @pytest.fixture(scope="session")
-def markerset():
-    return default_markerset()
-
-
-@pytest.fixture(scope="session")
-def user4_frames(markerset) -> np.ndarray:
-    """(600, 19, 3) mm: the demo recordings of User 4, left hands mirrored into right hands."""
-    out = []
-    for side in ("left", "right"):
-        rec = load_recording(DATA / f"demo_{side}.trc")
-        x = rec.in_markerset(markerset)
-        out.append(mirror_x(x) if rec.side == "left" else x)
-    return np.concatenate(out)
+def user4_frames(demo_frames) -> np.ndarray:
+    """(600, 19, 3) mm: both demo hands of User 4, the left one mirrored into a right hand."""
+    return np.concatenate([mirror_x(demo_frames["left"]), demo_frames["right"]])
 
 
 @pytest.fixture(scope="session")

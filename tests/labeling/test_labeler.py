@@ -1,6 +1,7 @@
 """The Labeler with the shipped models on User 4 frames (a user the models never saw)."""
 
 import json
+from pathlib import Path
 import shutil
 
 import numpy as np
@@ -10,7 +11,7 @@ from bridge.errors import InvalidFrame, ModelError
 from bridge.labeling import Labeler
 from bridge.labeling.corruption import mirror_x, occlude, unlabeled_cloud
 
-from .conftest import MODELS
+MODELS = Path(__file__).resolve().parents[2] / "models"
 
 
 def accuracy(labeler, frames, method, occluded=0, n_ghosts=0, seed=0):

@@ -1,0 +1,38 @@
+# handbridge: `make demo` runs the demo, `make test` the test suite; both install into .venv first.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+EXTRAS ?= dev
+
+.PHONY: demo test install lint proto models figures bench clients
+install: $(VENV)/.installed-$(EXTRAS)
+
+$(VENV)/.installed-$(EXTRAS): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[$(EXTRAS)]"
+	touch $@
+
+demo: install                       ## publisher, bridge and live view on loopback, 20 s
+	$(BIN)/handbridge demo
+
+test: install                       ## the test suite (CI runs this)
+	$(BIN)/python -m pytest -q
+
+lint: install
+	$(BIN)/ruff check bridge tests
+
+proto: install                      ## regenerate the protobuf bindings from proto/
+	$(BIN)/python -m bridge.wire.generate
+
+models:                             ## train and export the shipped models (hours on 2 CPU cores)
+	$(MAKE) install EXTRAS=train,dev
+	for m in palmp pca rpa; do \
+	  $(BIN)/handbridge train --method $$m --epochs 16 --threads 1 --out runs/$$m && \
+	  $(BIN)/handbridge export runs/$$m/best.pt --out models; done
+
+figures: install                    ## the README's labeling tables and plots (docs/figures)
+	$(BIN)/handbridge figures --data ../shared/data/han2018/User4 --out docs/figures
+
+clients: install                    ## build the native client and run the C#, C++ and Python client tests
+	clients/check

@@ -1,0 +1,55 @@
+"""A tiny training run end to end: train, resume, export, load in the Labeler (needs torch)."""
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from bridge.labeling import Labeler  # noqa: E402
+from bridge.labeling.model import LabelModel  # noqa: E402
+from bridge.train.dataset import make_batch  # noqa: E402
+from bridge.train.export import export  # noqa: E402
+from bridge.train.train import TrainConfig, train  # noqa: E402
+
+DATA = "bridge/data"
+
+
+def test_batches_are_consistent(markerset, demo_frames):
+    user4_frames = demo_frames["right"]
+    rng = np.random.default_rng(0)
+    b = make_batch(user4_frames[:32], "palmp", markerset.triad_indices, rng,
+                   n_occluded=5, n_ghosts=3)
+    assert b.images.shape == (32, 1, 52, 52) and b.targets.shape == (32, 19, 3)
+    assert (b.truth >= 0).sum(axis=1).tolist() == [14] * 32  # 19 - 5 visible
+    assert ((b.truth == -1) & np.isfinite(b.observed).all(-1)).sum(axis=1).tolist() == [3] * 32
+    # PalmP never hides the triad: it only runs when the triad is seen
+    assert np.isin(list(markerset.triad_indices), b.truth).all()
+    # the targets of visible markers are their observed coordinates
+    i, p = np.nonzero(b.truth >= 0)
+    np.testing.assert_allclose(b.targets[i, b.truth[i, p]], b.observed[i, p], atol=1e-5)
+
+
+@pytest.mark.slow
+def test_train_resume_export_and_label(tmp_path, demo_frames):
+    user4_frames = demo_frames["right"]
+    cfg = TrainConfig(method="pca", train_data=[f"{DATA}/demo_right.trc"],
+                      val_data=[f"{DATA}/demo_left.trc"], epochs=2, samples_per_epoch=512,
+                      batch_size=64, val_frames=50, channels=(4, 8, 8), hidden=16)
+    run = tmp_path / "run"
+    train(cfg, run, threads=1, stop_after=1)  # a session that ends after one epoch
+    first = json.loads((run / "history.json").read_text())
+    assert len(first) == 1
+    best = train(cfg, run, threads=1)  # resumes at epoch 1
+    history = json.loads((run / "history.json").read_text())
+    assert [h["epoch"] for h in history] == [0, 1] and history[0] == first[0]
+    models = tmp_path / "models"
+    path = export(best, models, "test")
+    card = json.loads(path.with_suffix(".json").read_text())
+    assert card["method"] == "pca" and card["n_markers"] == 19 and "CC BY-NC" in card["licence"]
+    model = LabelModel(path)
+    assert model.predict(np.zeros((3, 1, 52, 52), np.float32)).shape == (3, 19, 3)
+    labeler = Labeler({"pca": model, "rpa": model, "palmp": model})
+    result = labeler.label(user4_frames[0], "pca")
+    assert result.labels.shape == (19,) and result.method == "pca"
