@@ -196,13 +196,14 @@ class HandSplitter:
         hands, small = members[:n_hands], members[n_hands:]
         if not hands:
             return []
-        if small:
-            rest = np.concatenate(small)
+        rest = np.concatenate(small) if small else np.empty(0, dtype=np.int64)
+        while len(rest):  # attach in passes: a group may reach a hand through another one
             which, dist = _nearest(pts[rest], [pts[h] for h in hands])
-            hands = [
-                np.concatenate([h, rest[(which == k) & (dist <= cfg.attach_mm)]])
-                for k, h in enumerate(hands)
-            ]
+            near = dist <= cfg.attach_mm
+            if not near.any():
+                break
+            hands = [np.concatenate([h, rest[near & (which == k)]]) for k, h in enumerate(hands)]
+            rest = rest[~near]
         return hands
 
     def _sides(
