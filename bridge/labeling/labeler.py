@@ -31,7 +31,7 @@ from . import image
 from .corruption import mirror_x
 from .matching import DEFAULT_GATE_MM, match
 from .model import DEFAULT_MODELS, LabelModel
-from .projection import palm_frames, pca_frames, random_frames, sphere_frames, in_plane_spread
+from .projection import palm_frames, pca_frames, rpa_frame, sphere_directions, view_frames
 from .triad import DEFAULT_TOL_MM, find_triads
 
 METHODS = ("rpa", "pca", "palmp", "multi")
@@ -98,7 +98,7 @@ class Labeler:
                 )
         self.models = models
         self.gate_mm = gate_mm
-        self.multi_frames = sphere_frames(multi_views)
+        self.multi_directions = sphere_directions(multi_views)
         self.rpa_axes = rpa_axes
         self.triad_tol_mm = triad_tol_mm
         self.rng = np.random.default_rng(seed)
@@ -145,7 +145,10 @@ class Labeler:
 
     # -- stages ---------------------------------------------------------------------------
     def _multi(self, clouds: list[_Cloud]) -> None:
-        self._views(clouds, "rpa", [self.multi_frames] * len(clouds), "multi")
+        n = len(self.multi_directions)
+        frames = [view_frames(np.broadcast_to(c.points, (n,) + c.points.shape),
+                              self.multi_directions) for c in clouds]
+        self._views(clouds, "rpa", frames, "multi")
 
     def _palmp(self, clouds: list[_Cloud]) -> None:
         self._views(clouds, "pca", [pca_frames(c.points[None]) for c in clouds], "pca")
@@ -184,8 +187,7 @@ class Labeler:
         return hyps
 
     def _rpa_frame(self, points: np.ndarray) -> np.ndarray:
-        frames = random_frames(self.rpa_axes, self.rng)
-        return frames[int(np.argmax(in_plane_spread(points, frames)))]
+        return rpa_frame(points, self.rng, self.rpa_axes)
 
     def _views(self, clouds: list[_Cloud], model: str, frames: list[np.ndarray],
                method: str) -> None:

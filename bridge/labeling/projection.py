@@ -8,8 +8,13 @@ and y), d is the viewing direction (depth grows along d). All frames are right-h
   of u and v follow the skewness of the points along them, so the frame is canonical.
 - PalmP: d is the normal of the back-of-hand triad plane, u points from the triad centroid
   towards the centroid of the other points, in that plane.
-- Random (RPA): uniformly random rotations; RPA keeps the view of largest in-plane spread.
+- Random (RPA): uniformly random view directions; RPA keeps the view of largest in-plane
+  spread.
 - Sphere (Multi-n): n directions spread uniformly on the sphere (Fibonacci lattice).
+
+For the random and sphere views the in-plane rotation is canonical too (``view_frames``): u is
+the principal axis of the points projected into the image plane, its sign set by skewness, so
+the network that serves RPA and Multi only has to cope with the view direction.
 """
 
 from __future__ import annotations
@@ -84,16 +89,42 @@ def sphere_frames(n: int) -> np.ndarray:
     return frame_from_axes(np.cross(ref, d), d)
 
 
-def in_plane_spread(points: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """Total in-plane variance (n,) mm^2 of finite points (N, 3) seen through frames (n, 3, 3)."""
+def view_frames(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Frames (B, 3, 3) looking along directions (B, 3) at points (B, P, 3) (NaN padded), with
+    u the principal in-plane axis of the projected points (sign: positive skewness)."""
+    d = _unit(directions)
+    ok = np.isfinite(points).all(axis=-1, keepdims=True)
+    n = ok.sum(axis=1, keepdims=True)
+    c = np.where(ok, points - np.where(ok, points, 0.0).sum(axis=1, keepdims=True) / n, 0.0)
+    c = c - np.einsum("bpi,bi->bp", c, d)[..., None] * d[:, None]  # into the image plane
+    _, vecs = np.linalg.eigh(np.einsum("bpi,bpj->bij", c, c))
+    u = vecs[..., 2]
+    u = u * np.where((np.einsum("bpi,bi->bp", c, u) ** 3).sum(1) >= 0, 1.0, -1.0)[:, None]
+    return frame_from_axes(u, d)
+
+
+def random_directions(n: int, rng: np.random.Generator) -> np.ndarray:
+    """n uniformly random unit vectors (n, 3)."""
+    return _unit(rng.normal(size=(n, 3)))
+
+
+def sphere_directions(n: int) -> np.ndarray:
+    """n unit vectors (n, 3) spread uniformly on the sphere (Fibonacci lattice)."""
+    return sphere_frames(n)[:, 2]
+
+
+def in_plane_spread(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Total in-plane variance (n,) mm^2 of finite points (N, 3) seen along directions (n, 3)."""
     pts = points[np.isfinite(points).all(axis=1)]
     centred = pts - pts.mean(axis=0)
     cov = centred.T @ centred / max(len(pts), 1)
-    d = frames[:, 2]
+    d = directions
     return np.trace(cov) - np.einsum("ni,ij,nj->n", d, cov, d)
 
 
 def rpa_frame(points: np.ndarray, rng: np.random.Generator, n_axes: int = 10) -> np.ndarray:
-    """RPA frame (3, 3): of n_axes random frames, the one of largest in-plane spread."""
-    frames = random_frames(n_axes, rng)
-    return frames[int(np.argmax(in_plane_spread(points, frames)))]
+    """RPA frame (3, 3) of points (N, 3): of n_axes random view directions the one of largest
+    in-plane spread, with the canonical in-plane rotation."""
+    dirs = random_directions(n_axes, rng)
+    best = dirs[int(np.argmax(in_plane_spread(points, dirs)))]
+    return view_frames(points[None], best[None])[0]

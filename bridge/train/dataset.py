@@ -14,7 +14,13 @@ import numpy as np
 
 from ..labeling import image
 from ..labeling.corruption import ghosts, mirror_x
-from ..labeling.projection import palm_frames, pca_frames, random_frames
+from ..labeling.projection import (
+    palm_frames,
+    pca_frames,
+    random_directions,
+    random_frames,
+    view_frames,
+)
 from ..markerset import MarkerSet
 from ..recordings import find_recordings, load_recording
 
@@ -52,7 +58,7 @@ def batch_frames(
     """
     b = len(observed)
     if method == "rpa":
-        return random_frames(b, rng)
+        return view_frames(observed, random_directions(b, rng))
     if method == "pca":
         return pca_frames(observed)
     if method == "palmp":

@@ -7,9 +7,11 @@ from bridge.labeling.projection import (
     palm_frames,
     pca_frame,
     pca_frames,
+    random_directions,
     random_frames,
     rpa_frame,
     sphere_frames,
+    view_frames,
 )
 
 
@@ -68,7 +70,23 @@ def test_rpa_keeps_the_view_of_largest_spread():
     rng = np.random.default_rng(3)
     flat = rng.normal(size=(19, 3)) * [50.0, 40.0, 2.0]
     f = rpa_frame(flat, np.random.default_rng(4), n_axes=10)
-    candidates = random_frames(10, np.random.default_rng(4))
-    assert in_plane_spread(flat, f[None])[0] == pytest.approx(
+    candidates = random_directions(10, np.random.default_rng(4))
+    assert in_plane_spread(flat, f[2:])[0] == pytest.approx(
         in_plane_spread(flat, candidates).max()
     )
+
+
+def test_view_frames_are_canonical_in_plane(user4_frames):
+    rng = np.random.default_rng(5)
+    pts = user4_frames[:20]
+    d = random_directions(20, rng)
+    f = view_frames(pts, d)
+    assert_rotations(f)
+    np.testing.assert_allclose(f[:, 2], d, atol=1e-12)
+    # turning the cloud about the view direction turns the frame with it
+    angle = 0.7
+    k = d[0]
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    rot = np.eye(3) + np.sin(angle) * kx + (1 - np.cos(angle)) * kx @ kx
+    turned = view_frames(pts[:1] @ rot.T, d[:1])[0]
+    np.testing.assert_allclose(turned, f[0] @ rot.T, atol=1e-6)
