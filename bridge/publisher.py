@@ -1,0 +1,267 @@
+"""The tracker-side publisher: a MarkerSource out as MarkerFrames over Zenoh.
+
+Library::
+
+    stats = run_publisher(session, source, "replay", rate_hz=120.0, truth=True,
+                          max_frames=None, stop=threading.Event(), progress=print)
+
+publishes each SourceFrame on ``handtrack/v1/markers/<source_id>`` (and, with ``truth``, its
+MarkerTruth on ``handtrack/v1/truth/<source_id>``, put *before* the frame so that a consumer
+has the truth when the frame's poses arrive). QoS: express (no batching),
+``CongestionControl.DROP`` (a slow network drops frames instead of stalling the tracker),
+``Priority.REAL_TIME``; encoding ``application/protobuf``.
+
+Pacing: a self-paced (live) source is published as it delivers. Otherwise frame k is sent at
+``t0 + k / rate_hz`` on ``time.perf_counter_ns`` (drift-free: no error accumulates). When the
+publisher falls more than one period behind (a stalled machine), the schedule restarts from
+now instead of sending the backlog in a burst; ``PublishStats.late`` counts those restarts.
+
+Command line::
+
+    handbridge publish [zenoh flags] [--source-id ID] [--rate HZ] [--loop] [--occlusion-bursts]
+                       [--ghosts G] [--seed S] [--truth] [--frames N]
+                       [--wait-for-subscriber S] FILE [FILE2]
+    handbridge publish [zenoh flags] --natnet SERVER [--natnet-local IP] [--natnet-unicast]
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import zenoh
+
+from . import keys
+from .errors import HandbridgeError
+from .sources import MarkerSource, ReplayConfig, ReplaySource, SourceFrame
+from .wire.convert import MarkerTruthOut, encode_marker_frame, encode_truth
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PublishStats:
+    """Progress of a publisher: frames sent, seconds since the first, their mean rate (Hz)."""
+
+    frames_sent: int
+    elapsed_s: float
+    rate_hz: float
+    late: int
+
+    def __str__(self) -> str:
+        return (
+            f"sent {self.frames_sent} frames in {self.elapsed_s:.1f} s "
+            f"({self.rate_hz:.1f} Hz, {self.late} schedule restarts)"
+        )
+
+
+def _publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    return session.declare_publisher(
+        key,
+        encoding=zenoh.Encoding.APPLICATION_PROTOBUF,
+        congestion_control=zenoh.CongestionControl.DROP,
+        priority=zenoh.Priority.REAL_TIME,
+        express=True,
+    )
+
+
+def run_publisher(
+    session: zenoh.Session,
+    source: MarkerSource,
+    source_id: str,
+    rate_hz: float | None = None,
+    *,
+    truth: bool = False,
+    max_frames: int | None = None,
+    stop: threading.Event | None = None,
+    progress: Callable[[PublishStats], None] | None = None,
+    progress_interval_s: float = 1.0,
+    wait_for_subscriber_s: float = 0.0,
+) -> PublishStats:
+    """Publish the source's frames until it ends, max_frames, or stop is set.
+
+    rate_hz: replay rate, default the source's own; ignored for a self-paced source.
+    truth: also publish MarkerTruth (the source must yield truth). progress: called every
+    progress_interval_s with the running PublishStats. wait_for_subscriber_s: first wait up
+    to this long for a subscriber of the markers key (so a replay loses no first frames);
+    publishing starts anyway when it expires.
+    """
+    keys.check_id(source_id, "source id")
+    if source_id == keys.WILDCARD:
+        raise HandbridgeError("the source id of a publisher cannot be the wildcard '*'")
+    rate = float(rate_hz or source.rate_hz)
+    if not rate > 0:
+        raise HandbridgeError(f"publish rate must be positive, got {rate_hz!r}")
+    stop = stop or threading.Event()
+    markers = _publisher(session, keys.markers_key(source_id))
+    truths = _publisher(session, keys.truth_key(source_id)) if truth else None
+    _wait_for_subscriber(markers, wait_for_subscriber_s, stop)
+    period_ns = round(1e9 / rate)
+    sent = late = 0
+    t0 = first = time.perf_counter_ns()
+    next_report = first + int(progress_interval_s * 1e9)
+    try:
+        for frame in source:
+            if stop.is_set() or (max_frames is not None and sent >= max_frames):
+                break
+            if not source.self_paced:
+                due = t0 + sent * period_ns
+                now = time.perf_counter_ns()
+                if now - due > period_ns:  # fell behind: restart the schedule, no burst
+                    t0, late = now - sent * period_ns, late + 1
+                elif due > now and stop.wait((due - now) / 1e9):
+                    break
+            if truths is not None:
+                truths.put(_truth_bytes(frame, source_id, source.hand_sides))
+            markers.put(
+                encode_marker_frame(
+                    frame.points_mm,
+                    source_id,
+                    frame.frame_number,
+                    frame.timestamp_ns,
+                    marker_ids=frame.marker_ids,
+                )
+            )
+            sent += 1
+            now = time.perf_counter_ns()
+            if progress is not None and now >= next_report:
+                progress(_stats(sent, first, now, late))
+                next_report = now + int(progress_interval_s * 1e9)
+    finally:
+        markers.undeclare()
+        if truths is not None:
+            truths.undeclare()
+    return _stats(sent, first, time.perf_counter_ns(), late)
+
+
+def _wait_for_subscriber(pub: zenoh.Publisher, timeout_s: float, stop: threading.Event) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not pub.matching_status.matching and time.monotonic() < deadline:
+        if stop.wait(0.01):
+            return
+    if timeout_s > 0 and not pub.matching_status.matching:
+        log.warning("no subscriber of %s after %.1f s; publishing anyway", pub.key_expr, timeout_s)
+
+
+def _stats(sent: int, first: int, now: int, late: int) -> PublishStats:
+    elapsed = (now - first) / 1e9
+    return PublishStats(sent, elapsed, (sent - 1) / elapsed if sent > 1 and elapsed else 0.0, late)
+
+
+def _truth_bytes(frame: SourceFrame, source_id: str, sides: tuple[str, ...]) -> bytes:
+    if frame.truth_labels is None or frame.truth_hand is None:
+        raise HandbridgeError("--truth needs a source with ground truth (a replay), not live")
+    return encode_truth(
+        MarkerTruthOut(source_id, frame.frame_number, frame.truth_labels, frame.truth_hand, sides)
+    )
+
+
+# --------------------------------------------------------------------------- command line
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``handbridge publish``."""
+    from .cli import add_zenoh_arguments
+
+    add_zenoh_arguments(parser)
+    parser.add_argument(
+        "files",
+        nargs="*",
+        metavar="FILE",
+        help="one or two recordings (.trc, Motive .csv, .c3d); two are merged",
+    )
+    parser.add_argument("--source-id", help="last chunk of the key (default: replay / natnet)")
+    parser.add_argument("--rate", type=float, metavar="HZ", help="replay rate (default: file's)")
+    parser.add_argument("--loop", action="store_true", help="replay forever")
+    parser.add_argument(
+        "--occlusion-bursts", action="store_true", help="hide random markers for 5-60 frames"
+    )
+    parser.add_argument(
+        "--occlusion-rate",
+        type=float,
+        default=3.0,
+        metavar="HZ",
+        help="new bursts per second per hand (default 3)",
+    )
+    parser.add_argument("--ghosts", type=int, default=0, metavar="G", help="ghost points per frame")
+    parser.add_argument("--seed", type=int, default=0, help="seed of shuffles, bursts, ghosts")
+    parser.add_argument(
+        "--truth",
+        action="store_true",
+        help="also publish MarkerTruth on handtrack/v1/truth/<source-id>",
+    )
+    parser.add_argument("--frames", type=int, metavar="N", help="stop after N frames")
+    parser.add_argument("--natnet", metavar="SERVER", help="live OptiTrack Motive server address")
+    parser.add_argument(
+        "--natnet-local",
+        default="127.0.0.1",
+        metavar="IP",
+        help="this machine's address on the tracker network",
+    )
+    parser.add_argument("--natnet-unicast", action="store_true", help="NatNet unicast")
+    parser.add_argument(
+        "--wait-for-subscriber",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="wait up to S seconds for a subscriber (the bridge) before the first frame",
+    )
+
+
+def _source(args: argparse.Namespace) -> MarkerSource:
+    if args.natnet:
+        if args.files:
+            raise HandbridgeError("give either --natnet SERVER or recording files, not both")
+        from .sources.natnet import NatNetSource
+
+        return NatNetSource(args.natnet, args.natnet_local, multicast=not args.natnet_unicast)
+    if not 1 <= len(args.files) <= 2:
+        raise HandbridgeError(f"give one or two recording files, got {len(args.files)}")
+    config = ReplayConfig(
+        loop=args.loop,
+        occlusion_bursts=args.occlusion_bursts,
+        occlusion_rate_hz=args.occlusion_rate,
+        ghosts=args.ghosts,
+        seed=args.seed,
+    )
+    return ReplaySource.from_paths(args.files, config)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``handbridge publish``: 0 when the source ended or Ctrl-C, 1 on a handbridge error."""
+    from .zenoh_config import zenoh_config
+
+    try:
+        source = _source(args)
+        source_id = args.source_id or ("natnet" if args.natnet else "replay")
+        conf = zenoh_config(args, role="connect")
+    except HandbridgeError as exc:
+        print(f"handbridge publish: {exc}", file=sys.stderr)
+        return 1
+    rate = None if source.self_paced else (args.rate or source.rate_hz)
+    what = f"NatNet {args.natnet}" if args.natnet else " + ".join(args.files)
+    print(f"publishing {what} on {keys.markers_key(source_id)}"
+          + (f" at {rate:g} Hz" if rate else "") + (" with truth" if args.truth else ""),
+          flush=True)  # fmt: skip
+    stop = threading.Event()
+    try:
+        with zenoh.open(conf) as session:
+            stats = run_publisher(session, source, source_id, rate, truth=args.truth,
+                                  max_frames=args.frames, stop=stop,
+                                  progress=lambda s: print(s, flush=True),
+                                  wait_for_subscriber_s=args.wait_for_subscriber)  # fmt: skip
+    except KeyboardInterrupt:
+        stop.set()
+        return 0
+    except (HandbridgeError, zenoh.ZError) as exc:
+        print(f"handbridge publish: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        source.close()
+    print(f"done: {stats}", flush=True)
+    return 0
