@@ -75,3 +75,38 @@ def free_port() -> int:
     from bridge.zenoh_config import free_tcp_port
 
     return free_tcp_port()
+
+
+class ReferenceLabeler:
+    """A labeler for wire-level tests: the label of the nearest reference marker.
+
+    Reference frames (F, M, 3) mm per side are the frames the test replays unchanged; a point
+    farther than 0.5 mm from every reference marker is a ghost (-1). Known labels are kept.
+    """
+
+    def __init__(self, frames_by_side: dict[str, np.ndarray]) -> None:
+        from scipy.spatial import cKDTree
+
+        self.trees = {}
+        for side, frames in frames_by_side.items():
+            m = frames.shape[1]
+            flat = frames.reshape(-1, 3)
+            ok = np.isfinite(flat[:, 0])
+            self.trees[side] = (cKDTree(flat[ok]), np.tile(np.arange(m), len(frames))[ok])
+        self.calls = 0
+
+    def label(self, points_mm, *, method="palmp", side="right", known=None):
+        self.calls += 1
+        tree, labels = self.trees[side]
+        dist, idx = tree.query(np.asarray(points_mm, dtype=float))
+        out = np.where(dist < 0.5, labels[idx], -1)
+        if known is not None:
+            keep = known >= 0
+            out[~keep & np.isin(out, known[keep])] = -1
+            out[keep] = known[keep]
+        return _Result(out, method)
+
+
+@pytest.fixture
+def reference_labeler(demo_frames) -> ReferenceLabeler:
+    return ReferenceLabeler(demo_frames)

@@ -1,0 +1,231 @@
+"""The bridge's work on one marker frame, without Zenoh: split -> track -> label -> IK -> pose.
+
+``Pipeline.process(raw, receive_ns)`` takes a decoded MarkerFrame (points in mm, the tracker's
+right-handed frame) and returns the PoseFrame to publish (metres, same frame). Each marker
+source gets its own hands (a SceneTracker and one IK solver per hand); the labeler is shared.
+
+Per hand and frame the state is: ``tracked`` / ``relabeled`` with the IK pose of this frame;
+``too_few_markers`` (labels fine, IK could not solve) and ``implausible`` (every labeling failed
+the IK check) with the last good pose and, for implausible, no marker marked valid; ``lost``
+with no pose. A cloud of 4 or more points spanning less than ``min_extent_mm`` (points sent in
+metres but labeled millimetres) gives every hand ``lost`` and counts as ``unit_suspect``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from .errors import HandbridgeError
+from .markerset import MarkerSet, default_markerset
+from .settings import BridgeSettings
+from .tracking.hands import HandSplitter
+from .tracking.scene import HandFrame, SceneTracker
+from .tracking.tracker import HandTracker, LabelFn
+from .wire.convert import HandPoseOut, PoseFrame, RawMarkerFrame
+
+log = logging.getLogger(__name__)
+
+
+class HandIK(Protocol):
+    """IK of one hand: the tracker's plausibility check, and the pose of an accepted result."""
+
+    def check(self, markers_mm: np.ndarray) -> tuple[bool, Any]:
+        """Solve markers (M, 3) mm (NaN missing); (plausible, result)."""
+        ...
+
+    def pose(self, result: Any) -> dict[str, Any]:
+        """HandPoseOut fields (metres, xyzw) of a solve result, plus "ok" (bool)."""
+        ...
+
+    def reset(self) -> None:
+        """Forget the warm start (the hand was lost)."""
+        ...
+
+
+IKFactory = Callable[[str], HandIK]
+"""side -> a HandIK for a new hand."""
+
+
+@dataclass
+class FrameInfo:
+    """What one frame cost and did: CNN calls, hands by state, and the unit check."""
+
+    cnn_calls: int = 0
+    relabeled_points: int = 0
+    unit_suspect: bool = False
+    labeling_errors: int = 0
+
+
+class _SourceHands:
+    """The trackers and IK solvers of one marker source."""
+
+    def __init__(self, settings: BridgeSettings, label_fn: LabelFn, markerset: MarkerSet,
+                 ik_factory: IKFactory | None) -> None:
+        self.iks = {s: ik_factory(s) for s in settings.sides} if ik_factory else {}
+        trackers = {
+            s: HandTracker(label_fn, s, len(markerset), settings.tracker,
+                           check=self.iks[s].check if s in self.iks else None)
+            for s in settings.sides
+        }
+        self.scene = SceneTracker(HandSplitter(settings.split), trackers)
+        self.last_pose: dict[str, dict[str, Any]] = {}
+
+    def reset(self) -> None:
+        self.scene.reset()
+        for ik in self.iks.values():
+            ik.reset()
+
+
+_EMPTY_POSE: dict[str, Any] = {
+    "joint_angles_rad": np.zeros(0),
+    "wrist_position_m": np.zeros(0),
+    "wrist_orientation_xyzw": np.zeros(0),
+    "openxr_positions_m": np.zeros(0),
+    "openxr_orientations_xyzw": np.zeros(0),
+    "ik_residual_mm": 0.0,
+    "ik_iterations": 0,
+}
+
+
+class Pipeline:
+    """Marker frames in, pose frames out, for any number of sources (see the module docstring).
+
+    label_fn: ``Labeler.label`` (or any callable of its signature). ik_factory: builds one
+    HandIK per hand; None publishes labeled markers without a pose.
+    """
+
+    def __init__(self, settings: BridgeSettings, label_fn: LabelFn,
+                 ik_factory: IKFactory | None = None, markerset: MarkerSet | None = None) -> None:
+        self.settings = settings
+        self.label_fn = label_fn
+        self.ik_factory = ik_factory
+        self.markerset = markerset or default_markerset()
+        self._sources: dict[str, _SourceHands] = {}
+
+    def reset(self, source_id: str) -> None:
+        """Forget one source's tracks (its publisher restarted)."""
+        if source_id in self._sources:
+            self._sources[source_id].reset()
+
+    def process(self, raw: RawMarkerFrame, receive_ns: int) -> tuple[PoseFrame, FrameInfo]:
+        """The PoseFrame for one decoded MarkerFrame (bridge_publish_ns left 0 for the caller)."""
+        hands = self._sources.get(raw.source_id)
+        if hands is None:
+            hands = self._sources[raw.source_id] = _SourceHands(
+                self.settings, self.label_fn, self.markerset, self.ik_factory
+            )
+        info = FrameInfo()
+        pts = raw.points_mm
+        n_markers = len(self.markerset)
+        if len(pts) >= 4 and float(np.ptp(pts, axis=0).max()) < self.settings.min_extent_mm:
+            info.unit_suspect = True
+            hands.reset()
+            out = tuple(HandPoseOut.lost(s, n_markers) for s in self.settings.sides)
+        else:
+            try:
+                frames = hands.scene.update(pts, raw.tracker_timestamp_ns)
+            except HandbridgeError as exc:  # e.g. a hand cloud the labeler refuses
+                info.labeling_errors += 1
+                log.debug("labeling failed on %s frame %d: %s", raw.source_id,
+                          raw.frame_number, exc)
+                hands.reset()
+                frames = []
+            if frames:
+                out = tuple(self._hand_out(hands, f, info) for f in frames)
+            else:
+                out = tuple(HandPoseOut.lost(s, n_markers) for s in self.settings.sides)
+        frame = PoseFrame(
+            source_id=raw.source_id,
+            frame_number=raw.frame_number,
+            tracker_timestamp_ns=raw.tracker_timestamp_ns,
+            sent_timestamp_ns=raw.sent_timestamp_ns,
+            bridge_receive_ns=receive_ns,
+            hands=out,
+        )
+        return frame, info
+
+    def _hand_out(self, hands: _SourceHands, f: HandFrame, info: FrameInfo) -> HandPoseOut:
+        res = f.result
+        info.cnn_calls += res.cnn_calls
+        info.relabeled_points += res.relabeled
+        n_markers = len(self.markerset)
+        if res.state == "lost":
+            if f.side in hands.iks:
+                hands.iks[f.side].reset()
+            return HandPoseOut.lost(f.side, n_markers)
+        valid = np.isfinite(res.markers_mm[:, 0])
+        markers_m = res.markers_mm * 1e-3
+        state = res.state
+        ik = hands.iks.get(f.side)
+        if ik is None:
+            pose = _EMPTY_POSE
+        elif state == "implausible":
+            pose = hands.last_pose.get(f.side, _EMPTY_POSE)
+            valid = np.zeros_like(valid)
+        else:
+            pose = ik.pose(res.check)
+            if pose.pop("ok", True):
+                hands.last_pose[f.side] = pose
+            else:
+                state = "too_few_markers"
+                pose = hands.last_pose.get(f.side, _EMPTY_POSE)
+        method = "tracking" if res.method == "tracking" else res.method
+        return HandPoseOut(
+            side=f.side,
+            state=state,
+            labeling_method=method,
+            marker_positions_m=markers_m,
+            marker_valid=valid,
+            **pose,
+        )
+
+
+class PinocchioIK:
+    """HandIK on bridge.ik (Pinocchio): one IKSolver per hand, warm-started frame to frame."""
+
+    def __init__(self, side: str, calibration: Any = None) -> None:
+        from . import ik
+
+        cal = calibration if calibration is not None else ik.Calibration.default()
+        self._ik = ik
+        self.solver = ik.IKSolver(ik.HandModel.build(cal, side=side))
+
+    def check(self, markers_mm: np.ndarray) -> tuple[bool, Any]:
+        """Solve; plausible when the solve succeeded and passes ``bridge.ik.is_plausible``."""
+        res = self.solver.solve(markers_mm, warm=True)
+        ok = bool(res.ok) and bool(self._ik.is_plausible(res))
+        if not ok:
+            self.solver.reset()  # a wrong labeling must not warm-start the next attempt
+        return ok, res
+
+    def pose(self, result: Any) -> dict[str, Any]:
+        """The HandPoseOut fields of an IKResult."""
+        return {
+            "ok": bool(result.ok),
+            "joint_angles_rad": result.joint_angles_rad,
+            "wrist_position_m": result.wrist_position_m,
+            "wrist_orientation_xyzw": result.wrist_orientation_xyzw,
+            "openxr_positions_m": result.openxr_positions_m,
+            "openxr_orientations_xyzw": result.openxr_orientations_xyzw,
+            "ik_residual_mm": float(result.residual_mm),
+            "ik_iterations": int(result.iterations),
+        }
+
+    def reset(self) -> None:
+        """Forget the warm start."""
+        self.solver.reset()
+
+
+def pinocchio_ik_factory(settings: BridgeSettings) -> IKFactory:
+    """The IK of the service: bridge.ik with the settings' calibration (or the default)."""
+    from . import ik
+
+    cal = None
+    if settings.calibration:
+        cal = ik.Calibration.load(settings.calibration, default_markerset())
+    return lambda side: PinocchioIK(side, cal)

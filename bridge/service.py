@@ -1,0 +1,451 @@
+"""``handbridge serve``: marker frames in over Zenoh, hand poses out, live.
+
+Key expressions (``bridge.keys``): subscribes to ``handtrack/v1/markers/<source>`` (``*`` by
+default), publishes ``handtrack/v1/poses/<source_id>`` (priority REAL_TIME, congestion control
+DROP, express), answers ``handtrack/v1/status/<bridge_id>`` with a BridgeStatus (protobuf;
+the reply's attachment holds every counter as JSON), and holds the liveliness token
+``handtrack/v1/alive/bridge/<bridge_id>``.
+
+Threads: Zenoh's callback only stamps the receive time and appends the bytes to a bounded queue
+(``queue_size``, default 2); when it is full the oldest frame is dropped and counted as
+``skipped``, so a slow frame never builds latency. One worker thread decodes, orders, runs the
+Pipeline and publishes. Failure modes (each counted, logged at most once per
+``log_interval_s``, and the service keeps running): see docs/service.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import threading
+import time
+from collections import deque
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from . import __version__
+from .errors import HandbridgeError, MalformedFrame, ServiceConfigError
+from .keys import alive_key, last_chunk, markers_key, poses_key, status_key
+from .markerset import default_markerset
+from .pipeline import IKFactory, Pipeline, pinocchio_ik_factory
+from .settings import BridgeSettings
+from .tracking.tracker import LabelFn
+from .wire.convert import Status, decode_marker_frame, encode_pose_frame, encode_status
+
+log = logging.getLogger(__name__)
+
+
+class BridgeConflict(HandbridgeError):
+    """Another live bridge already holds this bridge id."""
+
+
+@dataclass
+class Counters:
+    """What the bridge has seen since start (frames unless said otherwise)."""
+
+    received: int = 0
+    published: int = 0
+    malformed: int = 0
+    skipped: int = 0
+    out_of_order: int = 0
+    duplicate: int = 0
+    restarts: int = 0
+    unit_suspect: int = 0
+    timestamps_backwards: int = 0
+    labeling_errors: int = 0
+    dropped_points_non_finite: int = 0
+    relabels: int = 0
+    malformed_reasons: dict[str, int] = field(default_factory=dict)
+    states: dict[str, int] = field(default_factory=dict)
+
+
+class _RateLimitedLog:
+    """At most one log line per kind every `interval_s` seconds, with the count suppressed."""
+
+    def __init__(self, interval_s: float) -> None:
+        self.interval_s = interval_s
+        self._last: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+
+    def warning(self, kind: str, msg: str, *args: Any) -> None:
+        now = time.monotonic()
+        if now - self._last.get(kind, -1e18) >= self.interval_s:
+            n = self._suppressed.pop(kind, 0)
+            more = f" (and {n} more since the last report)" if n else ""
+            log.warning(msg + more, *args)
+            self._last[kind] = now
+        else:
+            self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
+
+
+@dataclass
+class _SourceOrder:
+    last_frame: int
+    last_t_ns: int
+    last_seen: float
+
+
+class BridgeService:
+    """The bridge on one Zenoh session (see the module docstring).
+
+    label_fn: ``Labeler.label``; ik_factory: one HandIK per hand (None: no IK). ``start()``
+    opens everything, ``close()`` undeclares and closes; also a context manager.
+    """
+
+    def __init__(self, settings: BridgeSettings, zenoh_config: zenoh.Config, label_fn: LabelFn,
+                 ik_factory: IKFactory | None = None, models: tuple[str, ...] = ()) -> None:
+        self.settings = settings
+        self.zenoh_config = zenoh_config
+        self.pipeline = Pipeline(settings, label_fn, ik_factory)
+        self.models = models
+        self.counters = Counters()
+        self._lock = threading.Lock()  # counters and latency ring
+        self._latency_ns = np.zeros(settings.latency_window, dtype=np.int64)
+        self._n_latency = 0
+        self._queue: deque[tuple[str, bytes, int]] = deque()
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._order: dict[str, _SourceOrder] = {}
+        self._publishers: dict[str, Any] = {}
+        self._sources: list[str] = []
+        self._warn = _RateLimitedLog(settings.log_interval_s)
+        self._session: Any = None
+        self._worker: threading.Thread | None = None
+        self._decls: list[Any] = []
+        self.started_unix_ns = 0
+
+    # -- life cycle -------------------------------------------------------------------------
+    def __enter__(self) -> BridgeService:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Open the session, refuse a duplicate bridge id, declare everything, start working."""
+        s = self.settings
+        self._session = zenoh.open(self.zenoh_config)
+        try:
+            others = self._live_bridges()
+            if s.bridge_id in others:
+                raise BridgeConflict(
+                    f"a bridge with id {s.bridge_id!r} is already running (liveliness "
+                    f"{alive_key(s.bridge_id)}); give this one another --bridge-id"
+                )
+            if others:
+                log.warning("other bridges are running: %s; if they serve the same sources, "
+                            "clients get poses from each", ", ".join(sorted(others)))
+            self.started_unix_ns = time.time_ns()
+            self._worker = threading.Thread(target=self._work, name="bridge-worker", daemon=True)
+            self._worker.start()
+            self._decls = [
+                self._session.declare_subscriber(markers_key(s.source), self._on_sample),
+                self._session.declare_queryable(status_key(s.bridge_id), self._on_query),
+                self._session.liveliness().declare_token(alive_key(s.bridge_id)),
+            ]
+        except BaseException:
+            self.close()
+            raise
+        log.info("bridge %s: %s -> %s, status %s", s.bridge_id, markers_key(s.source),
+                 poses_key("*"), status_key(s.bridge_id))
+
+    def close(self) -> None:
+        """Stop the worker, undeclare, close the session (idempotent)."""
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+        if self._worker is not None:
+            self._worker.join(timeout=5.0)
+            self._worker = None
+        for d in reversed(self._decls + list(self._publishers.values())):
+            try:
+                d.undeclare()
+            except Exception as exc:  # zenoh.ZError after the session went away
+                log.debug("undeclare: %s", exc)
+        self._decls, self._publishers = [], {}
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    def _live_bridges(self) -> set[str]:
+        replies = self._session.liveliness().get(alive_key("*"), timeout=0.5)
+        out = set()
+        for reply in replies:
+            if reply.ok is not None:
+                out.add(last_chunk(reply.ok.key_expr))
+        return out
+
+    # -- zenoh callbacks (keep them short) ------------------------------------------------
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        t = time.time_ns()
+        item = (str(sample.key_expr), sample.payload.to_bytes(), t)
+        with self._cond:
+            if len(self._queue) >= self.settings.queue_size:
+                self._queue.popleft()
+                with self._lock:
+                    self.counters.skipped += 1
+            self._queue.append(item)
+            self._cond.notify()
+        with self._lock:
+            self.counters.received += 1
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        payload = encode_status(self.status())
+        attachment = json.dumps(self.counters_dict()).encode()
+        query.reply(query.key_expr, payload, attachment=attachment)
+
+    # -- status -----------------------------------------------------------------------------
+    def latency_ms(self, q: float) -> float:
+        """Percentile q (0-100) of bridge time, receive to publish, over the recent frames."""
+        with self._lock:
+            n = min(self._n_latency, len(self._latency_ns))
+            if n == 0:
+                return 0.0
+            return float(np.percentile(self._latency_ns[:n], q)) * 1e-6
+
+    def counters_dict(self) -> dict[str, Any]:
+        """Every counter, the latency percentiles (ms), sources, models and calibration."""
+        with self._lock:
+            out = asdict(self.counters)
+            out["dropped"] = self.counters.skipped
+        out.update(
+            latency_ms_p50=self.latency_ms(50), latency_ms_p90=self.latency_ms(90),
+            latency_ms_p99=self.latency_ms(99), sources=list(self._sources),
+            models=list(self.models), calibration=self.settings.calibration or "default",
+            version=__version__, bridge_id=self.settings.bridge_id,
+        )
+        return out
+
+    def status(self) -> Status:
+        """The BridgeStatus reply."""
+        from .ik import JOINT_NAMES
+
+        c = self.counters
+        ms = default_markerset()
+        return Status(
+            bridge_id=self.settings.bridge_id,
+            software_version=__version__,
+            marker_set=ms.name,
+            marker_names=ms.names,
+            joint_names=tuple(JOINT_NAMES),
+            labeling_method=self.settings.method,
+            sides=self.settings.sides,
+            source_ids=tuple(self._sources),
+            started_unix_ns=self.started_unix_ns,
+            frames_received=c.received,
+            frames_published=c.published,
+            frames_malformed=c.malformed,
+            frames_skipped=c.skipped,
+            relabels=c.relabels,
+            latency_p50_ms=self.latency_ms(50),
+            latency_p99_ms=self.latency_ms(99),
+        )
+
+    # -- the worker -------------------------------------------------------------------------
+    def _work(self) -> None:
+        while not self._stop.is_set():
+            with self._cond:
+                if not self._queue:
+                    self._cond.wait(timeout=0.1)
+                if not self._queue:
+                    continue
+                key, data, t_recv = self._queue.popleft()
+            try:
+                self._handle(key, data, t_recv)
+            except Exception as exc:  # a bug must not stop the bridge: log, count, go on
+                log.exception("frame from %s failed: %s", key, exc)
+                with self._lock:
+                    self.counters.labeling_errors += 1
+
+    def _count(self, name: str, n: int = 1) -> None:
+        with self._lock:
+            setattr(self.counters, name, getattr(self.counters, name) + n)
+
+    def _handle(self, key: str, data: bytes, t_recv: int) -> None:
+        s = self.settings
+        try:
+            raw = decode_marker_frame(data, max_points=s.max_points)
+        except MalformedFrame as exc:
+            with self._lock:
+                self.counters.malformed += 1
+                r = self.counters.malformed_reasons
+                r[exc.reason] = r.get(exc.reason, 0) + 1
+            self._warn.warning("malformed", "malformed frame on %s: %s", key, exc)
+            return
+        if raw.dropped_non_finite:
+            self._count("dropped_points_non_finite", raw.dropped_non_finite)
+        if not self._in_order(raw.source_id, raw.frame_number, raw.tracker_timestamp_ns):
+            return
+        frame, info = self.pipeline.process(raw, t_recv)
+        if info.unit_suspect:
+            self._count("unit_suspect")
+            self._warn.warning("unit", "frame %d of %s spans under %.0f mm: wrong unit?",
+                               raw.frame_number, raw.source_id, s.min_extent_mm)
+        if info.labeling_errors:
+            self._count("labeling_errors", info.labeling_errors)
+        pub = self._publisher(raw.source_id)
+        t_pub = time.time_ns()
+        payload = encode_pose_frame(_with_publish_time(frame, t_pub))
+        pub.put(payload)
+        t_done = time.time_ns()
+        with self._lock:
+            c = self.counters
+            c.published += 1
+            c.relabels += info.cnn_calls
+            for h in frame.hands:
+                c.states[h.state] = c.states.get(h.state, 0) + 1
+            self._latency_ns[self._n_latency % len(self._latency_ns)] = t_done - t_recv
+            self._n_latency += 1
+
+    def _in_order(self, source: str, frame_number: int, t_ns: int) -> bool:
+        """Drop duplicates and late frames; a big step back or a long silence is a restart."""
+        s = self.settings
+        now = time.monotonic()
+        prev = self._order.get(source)
+        if prev is None:
+            self._order[source] = _SourceOrder(frame_number, t_ns, now)
+            self._sources.append(source)
+            return True
+        restart = (now - prev.last_seen > s.restart_gap_s
+                   or frame_number < prev.last_frame - s.reorder_window)
+        if restart and frame_number <= prev.last_frame:
+            self._count("restarts")
+            log.info("source %s restarted (frame %d after %d)", source, frame_number,
+                     prev.last_frame)
+            self.pipeline.reset(source)
+        elif frame_number == prev.last_frame:
+            self._count("duplicate")
+            self._warn.warning("duplicate", "duplicate frame %d from %s", frame_number, source)
+            return False
+        elif frame_number < prev.last_frame:
+            self._count("out_of_order")
+            self._warn.warning("order", "late frame %d from %s (after %d): dropped",
+                               frame_number, source, prev.last_frame)
+            return False
+        elif t_ns < prev.last_t_ns:
+            self._count("timestamps_backwards")
+            self._warn.warning("clock", "tracker timestamp went backwards on %s", source)
+        prev.last_frame, prev.last_t_ns, prev.last_seen = frame_number, t_ns, now
+        return True
+
+    def _publisher(self, source: str) -> Any:
+        pub = self._publishers.get(source)
+        if pub is None:
+            pub = self._session.declare_publisher(
+                poses_key(source),
+                priority=zenoh.Priority.REAL_TIME,
+                congestion_control=zenoh.CongestionControl.DROP,
+                express=True,
+            )
+            self._publishers[source] = pub
+        return pub
+
+
+def _with_publish_time(frame: Any, t_ns: int) -> Any:
+    from dataclasses import replace
+
+    return replace(frame, bridge_publish_ns=t_ns)
+
+
+# ------------------------------------------------------------------------------- the command
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``handbridge serve``."""
+    from .cli import add_zenoh_arguments
+
+    parser.add_argument("--settings", metavar="FILE",
+                        help="bridge settings, .json or .toml (see docs/service.md)")
+    parser.add_argument("--bridge-id", help="id in the status and liveliness keys")
+    parser.add_argument("--source", help="marker source id to subscribe to (default: every)")
+    parser.add_argument("--hands", type=int, choices=[1, 2], help="hands per source")
+    parser.add_argument("--sides", nargs="+", choices=["left", "right"],
+                        help="the hands expected (default: right; --hands 2: left right)")
+    parser.add_argument("--models", metavar="DIR", help="models folder (default: models)")
+    parser.add_argument("--method", choices=["rpa", "pca", "palmp", "multi"])
+    parser.add_argument("--calibration", metavar="FILE", help="hand calibration JSON")
+    parser.add_argument("--no-ik", action="store_true", help="publish labeled markers only")
+    parser.add_argument("--seconds", type=float, help="stop after this long (tests, demos)")
+    add_zenoh_arguments(parser)
+
+
+def settings_from_args(args: argparse.Namespace) -> BridgeSettings:
+    """BridgeSettings from --settings, then the flags on top."""
+    base = BridgeSettings.load(args.settings) if getattr(args, "settings", None) else None
+    data = {} if base is None else {
+        k: getattr(base, k) for k in BridgeSettings.__dataclass_fields__
+    }
+    flags = {
+        "bridge_id": getattr(args, "bridge_id", None),
+        "source": getattr(args, "source", None),
+        "models_dir": getattr(args, "models", None),
+        "method": getattr(args, "method", None),
+        "calibration": getattr(args, "calibration", None),
+    }
+    data.update({k: v for k, v in flags.items() if v is not None})
+    sides = getattr(args, "sides", None)
+    hands = getattr(args, "hands", None)
+    if sides:
+        data["sides"] = tuple(sides)
+    elif hands:
+        data["sides"] = ("left", "right") if hands == 2 else ("right",)
+    if getattr(args, "no_ik", False):
+        data["ik"] = False
+    return BridgeSettings(**data)
+
+
+def build_service(settings: BridgeSettings, conf: zenoh.Config) -> BridgeService:
+    """The service with the shipped labeler and, unless disabled, Pinocchio IK."""
+    from .labeling import Labeler
+
+    labeler = Labeler.from_models(settings.models_dir)
+    ik_factory = pinocchio_ik_factory(settings) if settings.ik else None
+    models = tuple(sorted(getattr(labeler, "models", {}) or ()))
+    return BridgeService(settings, conf, labeler.label, ik_factory, models=models)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``handbridge serve``: run until SIGINT/SIGTERM (or --seconds), then close cleanly."""
+    from .zenoh_config import zenoh_config
+
+    try:
+        settings = settings_from_args(args)
+        conf = zenoh_config(args, role="listen")
+        service = build_service(settings, conf)
+    except HandbridgeError as exc:
+        log.error("%s", exc)
+        return 2
+    stop = threading.Event()
+
+    def _stop(signum: int, _frame: Any) -> None:
+        log.info("signal %d: shutting down", signum)
+        stop.set()
+
+    old = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        service.start()
+    except BridgeConflict as exc:
+        log.error("%s", exc)
+        return 3
+    try:
+        stop.wait(timeout=args.seconds) if getattr(args, "seconds", None) else _wait(stop)
+    finally:
+        service.close()
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+        log.info("bridge stopped: %s", json.dumps(
+            {k: v for k, v in service.counters_dict().items() if isinstance(v, (int, float))}))
+    return 0
+
+
+def _wait(stop: threading.Event) -> None:
+    while not stop.wait(timeout=1.0):
+        pass
+
+
+__all__ = ["BridgeConflict", "BridgeService", "Counters", "ServiceConfigError", "build_service",
+           "settings_from_args"]
