@@ -59,6 +59,14 @@ def to_image_frame(points: np.ndarray, frames: np.ndarray, norm: Normalization) 
     return np.concatenate([xy, depth[..., None]], axis=-1)
 
 
+def from_image_frame(coords: np.ndarray, frames: np.ndarray, norm: Normalization) -> np.ndarray:
+    """Normalized (x, y, depth value) (B, P, 3) -> points (B, P, 3) mm; inverse of to_image_frame."""
+    xy = (coords[..., :2] - 0.5) / norm.scale[:, None, None] + norm.centre[:, None]
+    z = (DEPTH_NEAR - coords[..., 2]) / (DEPTH_NEAR - DEPTH_FAR)
+    local = np.concatenate([xy, (norm.z_near[:, None] + z * norm.z_span[:, None])[..., None]], -1)
+    return np.einsum("bji,bpj->bpi", frames, local)
+
+
 def render(coords: np.ndarray) -> np.ndarray:
     """Depth images (B, 1, SIZE, SIZE) float32 from normalized coordinates (B, P, 3)."""
     b, p, _ = coords.shape

@@ -55,10 +55,12 @@ class _Cloud:
     rows: np.ndarray  # indices of these points in the caller's array
     known: np.ndarray | None
     best: LabelResult | None = None
+    predicted: np.ndarray | None = None  # (M, 3) mm: marker positions the best view predicts
 
-    def offer(self, labels: np.ndarray, cost: float, method: str) -> None:
+    def offer(self, labels: np.ndarray, cost: float, method: str, predicted: np.ndarray) -> None:
         if self.best is None or cost < self.best.cost_mm2:
             self.best = LabelResult(labels, cost, method)
+            self.predicted = predicted
 
 
 @dataclass
@@ -87,6 +89,7 @@ class Labeler:
         multi_views: int = 20,
         rpa_axes: int = 10,
         triad_tol_mm: float = DEFAULT_TOL_MM,
+        triad_hypotheses: int = 2,
         seed: int = 0,
     ) -> None:
         self.markerset = markerset or default_markerset()
@@ -101,6 +104,7 @@ class Labeler:
         self.multi_directions = sphere_directions(multi_views)
         self.rpa_axes = rpa_axes
         self.triad_tol_mm = triad_tol_mm
+        self.triad_hypotheses = triad_hypotheses
         self.rng = np.random.default_rng(seed)
         self.times = StageTimes()
 
@@ -169,22 +173,29 @@ class Labeler:
         self._multi(fallback)
 
     def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
-        hyps: list[tuple[int, ...]] = []
-        labels = c.best.labels if c.best is not None else None
+        """Triads worth a PalmP view: combinations of the points nearest to where the PCA view
+        predicts the triad markers, then the best geometric match; each must pass the
+        side-length check. At most ``triad_hypotheses``, most plausible first."""
         sides = np.asarray(self.markerset.triad_sides_mm)
-        if labels is not None:
-            where = [np.flatnonzero(labels == t) for t in tri]
-            if all(len(w) == 1 for w in where):
-                h = tuple(int(w[0]) for w in where)
-                p = c.points[list(h)]
-                d = np.linalg.norm(p[[0, 1, 0]] - p[[1, 2, 2]], axis=1)
-                s = np.clip(d @ sides / (sides @ sides), 0.75, 1.35)
-                if np.abs(d - s * sides).max() <= self.triad_tol_mm:
-                    hyps.append(h)
+        hyps: list[tuple[int, ...]] = []
+        if c.predicted is not None and len(c.points) >= 3:
+            d = np.linalg.norm(c.points[None] - c.predicted[list(tri), None], axis=-1)  # (3, n)
+            near = np.argsort(d, axis=1)[:, :2]
+            combos = np.array(np.meshgrid(*near, indexing="ij")).reshape(3, -1).T
+            combos = combos[(combos[:, 0] != combos[:, 1]) & (combos[:, 1] != combos[:, 2])
+                            & (combos[:, 0] != combos[:, 2])]
+            p = c.points[combos]  # (K, 3, 3)
+            e = np.linalg.norm(p[:, [0, 1, 0]] - p[:, [1, 2, 2]], axis=-1)
+            s = np.clip(e @ sides / (sides @ sides), 0.75, 1.35)
+            err = np.abs(e - s[:, None] * sides).max(axis=1)
+            fit = d[0, combos[:, 0]] + d[1, combos[:, 1]] + d[2, combos[:, 2]]
+            for k in np.argsort(fit + 3.0 * err):
+                if err[k] <= self.triad_tol_mm:
+                    hyps.append(tuple(int(i) for i in combos[k]))
         for m in find_triads(c.points, self.markerset.triad_sides_mm, 1, self.triad_tol_mm):
             if m.indices not in hyps:
                 hyps.append(m.indices)
-        return hyps
+        return hyps[: self.triad_hypotheses]
 
     def _rpa_frame(self, points: np.ndarray) -> np.ndarray:
         return rpa_frame(points, self.rng, self.rpa_axes)
@@ -207,11 +218,12 @@ class Labeler:
         pred = self.models[model].predict(imgs)
         t2 = time.perf_counter_ns()
         scale = norm.mm_per_unit()
+        world = image.from_image_frame(pred, fr, norm)
         for v in range(len(fr)):
             c = clouds[owner[v]]
             n = len(c.points)
             m = match(pred[v] * scale[v], coords[v, :n] * scale[v], self.gate_mm, c.known)
-            c.offer(m.labels, m.cost_mm2, method)
+            c.offer(m.labels, m.cost_mm2, method, world[v])
         t3 = time.perf_counter_ns()
         self.times.image_ns += t1 - t0
         self.times.inference_ns += t2 - t1

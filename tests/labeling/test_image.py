@@ -49,3 +49,10 @@ def test_degenerate_clouds_do_not_divide_by_zero():
     one = np.zeros((1, 4, 3))
     imgs, coords, _ = image.depth_images(one, np.eye(3)[None])
     assert np.isfinite(coords).all() and np.isfinite(imgs).all()
+
+
+def test_from_image_frame_inverts_to_image_frame(user4_frames):
+    pts = user4_frames[:5]
+    frames = pca_frames(pts)
+    _, coords, norm = image.depth_images(pts, frames)
+    np.testing.assert_allclose(image.from_image_frame(coords, frames, norm), pts, atol=1e-9)
