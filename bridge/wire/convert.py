@@ -73,6 +73,13 @@ _SIDE_NAMES = {v: k for k, v in SIDES.items()}
 _STATE_NAMES = {v: k for k, v in STATES.items()}
 _METHOD_NAMES = {v: k for k, v in METHODS.items()}
 OPENXR_JOINTS = 26
+_POSE_SHAPES: dict[str, tuple[int, ...]] = {  # HandPoseOut float arrays; -1: any length
+    "joint_angles_rad": (-1,),
+    "wrist_position_m": (3,),
+    "wrist_orientation_xyzw": (4,),
+    "openxr_positions_m": (OPENXR_JOINTS, 3),
+    "openxr_orientations_xyzw": (OPENXR_JOINTS, 4),
+}
 
 
 # --------------------------------------------------------------------------- markers
@@ -304,7 +311,7 @@ class HandPoseOut:
         for name, table in (("side", SIDES), ("state", STATES), ("labeling_method", METHODS)):
             if getattr(self, name) not in table:
                 raise InvalidPose(f"unknown {name} {getattr(self, name)!r}; known: {list(table)}")
-        valid = _readonly(self.marker_valid, bool).reshape(-1)
+        valid = np.array(self.marker_valid, dtype=bool).reshape(-1)
         markers = np.array(self.marker_positions_m, dtype=np.float64)
         if markers.size == 0:
             markers = markers.reshape(0, 3)
@@ -314,32 +321,33 @@ class HandPoseOut:
             raise InvalidPose(
                 f"marker_positions_m has {len(markers)} markers, marker_valid {len(valid)}"
             )
-        if not np.isfinite(markers[valid]).all():
-            raise InvalidPose("non-finite position of a marker with marker_valid True")
-        markers[~valid] = np.nan
-        markers.setflags(write=False)
-        object.__setattr__(self, "marker_valid", valid)
-        object.__setattr__(self, "marker_positions_m", markers)
-        shapes = {
-            "joint_angles_rad": (-1,),
-            "wrist_position_m": (3,),
-            "wrist_orientation_xyzw": (4,),
-            "openxr_positions_m": (OPENXR_JOINTS, 3),
-            "openxr_orientations_xyzw": (OPENXR_JOINTS, 4),
-        }
-        for name, shape in shapes.items():
-            arr = _readonly(getattr(self, name), np.float64)
+        arrays = {"marker_positions_m": markers, "marker_valid": valid}
+        for name, shape in _POSE_SHAPES.items():
+            arr = np.array(getattr(self, name), dtype=np.float64)
             if arr.size == 0:
-                arr = _readonly(np.zeros((0,) + shape[1:]), np.float64)
+                arr = arr.reshape((0,) + shape[1:])
             elif arr.ndim != len(shape) or (shape[0] != -1 and arr.shape != shape):
                 raise InvalidPose(f"{name} must have shape {shape} (or be empty), got {arr.shape}")
-            if not np.isfinite(arr).all():
-                raise InvalidPose(f"non-finite value in {name}")
+            arrays[name] = arr
+        # one finite check over every value that goes on the wire (the error path says where)
+        floats = [markers[valid].ravel()] + [arrays[n].ravel() for n in _POSE_SHAPES]
+        if not np.isfinite(np.concatenate(floats)).all():
+            if not np.isfinite(markers[valid]).all():
+                raise InvalidPose("non-finite position of a marker with marker_valid True")
+            bad = next(n for n in _POSE_SHAPES if not np.isfinite(arrays[n]).all())
+            raise InvalidPose(f"non-finite value in {bad}")
+        quats = np.concatenate(
+            [arrays["wrist_orientation_xyzw"].reshape(-1, 4), arrays["openxr_orientations_xyzw"]]
+        )
+        if len(quats) and np.abs(np.einsum("ij,ij->i", quats, quats) - 1.0).max() > 2e-3:
+            raise InvalidPose(
+                "a quaternion of wrist_orientation_xyzw or "
+                "openxr_orientations_xyzw has a norm that is not 1"
+            )
+        markers[~valid] = np.nan
+        for name, arr in arrays.items():
+            arr.setflags(write=False)
             object.__setattr__(self, name, arr)
-        for name in ("wrist_orientation_xyzw", "openxr_orientations_xyzw"):
-            arr = getattr(self, name)
-            if arr.size and np.abs((arr * arr).sum(axis=-1) - 1.0).max() > 2e-3:  # |q|^2
-                raise InvalidPose(f"{name} holds a quaternion whose norm is not 1")
         if (self.wrist_position_m.size == 0) != (self.wrist_orientation_xyzw.size == 0):
             raise InvalidPose("wrist_position_m and wrist_orientation_xyzw: both or neither")
         if (self.openxr_positions_m.size == 0) != (self.openxr_orientations_xyzw.size == 0):

@@ -261,7 +261,7 @@ def test_arrays_are_read_only_copies() -> None:
         ({"marker_valid": np.ones(18, bool)}, "19 markers, marker_valid 18"),
         ({"marker_positions_m": np.zeros((19, 4))}, r"shape \(M, 3\)"),
         ({"openxr_positions_m": np.zeros((25, 3))}, r"shape \(26, 3\)"),
-        ({"wrist_orientation_xyzw": np.array([0, 0, 0, 2.0])}, "norm is not 1"),
+        ({"wrist_orientation_xyzw": np.array([0, 0, 0, 2.0])}, "has a norm that is not 1"),
         ({"wrist_position_m": np.zeros(0)}, "both or neither"),
         ({"ik_residual_mm": math.nan}, "ik_residual_mm"),
         ({"ik_iterations": -1}, "ik_iterations"),
