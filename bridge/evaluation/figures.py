@@ -63,7 +63,8 @@ def tables(res: dict) -> str:
     lines = [f"Machine: {res['machine']}; {res['frames']} frames of the validation user "
              f"({res['sweep_frames']} for the sweeps).", "",
              "| method | markers % | frames % | ms/frame (median) | image | inference | "
-             "matching | triad | PalmP fell back to Multi |", "|---|---|---|---|---|---|---|---|---|"]
+             "matching | triad | PalmP fell back to Multi |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in res["methods"]:
         s = r["stage_ms"]
         lines.append(f"| {r['method']}{'-' + str(r['passes']) if r['method'] == 'multi' else ''} "

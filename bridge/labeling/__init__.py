@@ -16,7 +16,7 @@ Public API::
 their label and only the others are assigned, among the labels not in use.
 """
 
-from .labeler import METHODS, LabelResult, Labeler
+from .labeler import METHODS, Labeler, LabelResult
 from .triad import TriadMatch, find_triad, find_triads
 
 __all__ = ["METHODS", "LabelResult", "Labeler", "TriadMatch", "find_triad", "find_triads"]

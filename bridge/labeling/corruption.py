@@ -23,7 +23,7 @@ def occlude(frame: np.ndarray, k: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def ghosts(points: np.ndarray, g: int, rng: np.random.Generator) -> np.ndarray:
-    """g ghost points (g, 3) mm around the finite points (N, 3).
+    """G ghost points (g, 3) mm around the finite points (N, 3).
 
     Half the ghosts (rounded up) sit 4-25 mm from a random real marker, the others anywhere in
     the points' bounding box grown by 20 mm: both kinds occur with optical trackers.

@@ -60,7 +60,7 @@ def to_image_frame(points: np.ndarray, frames: np.ndarray, norm: Normalization) 
 
 
 def from_image_frame(coords: np.ndarray, frames: np.ndarray, norm: Normalization) -> np.ndarray:
-    """Normalized (x, y, depth value) (B, P, 3) -> points (B, P, 3) mm; inverse of to_image_frame."""
+    """Normalized (x, y, depth value) (B, P, 3) -> points (B, P, 3) mm (inverts to_image_frame)."""
     xy = (coords[..., :2] - 0.5) / norm.scale[:, None, None] + norm.centre[:, None]
     z = (DEPTH_NEAR - coords[..., 2]) / (DEPTH_NEAR - DEPTH_FAR)
     local = np.concatenate([xy, (norm.z_near[:, None] + z * norm.z_span[:, None])[..., None]], -1)
@@ -84,7 +84,9 @@ def render(coords: np.ndarray) -> np.ndarray:
     return img.reshape(b, 1, SIZE, SIZE)
 
 
-def depth_images(points: np.ndarray, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray, Normalization]:
+def depth_images(
+    points: np.ndarray, frames: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, Normalization]:
     """Images (B, 1, SIZE, SIZE), normalized coords (B, P, 3) and the normalization, at once."""
     norm = fit_normalization(points, frames)
     coords = to_image_frame(points, frames, norm)

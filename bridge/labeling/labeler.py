@@ -42,7 +42,8 @@ MAX_POINTS = 64
 
 class LabelResult(NamedTuple):
     """labels (N,): marker-set index per input point, -1 unlabeled (ghost, gated, non-finite);
-    cost_mm2: total matching cost of the chosen view; method: what produced the labels."""
+    cost_mm2: total matching cost of the chosen view; method: what produced the labels.
+    """
 
     labels: np.ndarray
     cost_mm2: float
@@ -93,7 +94,7 @@ class Labeler:
         seed: int = 0,
     ) -> None:
         self.markerset = markerset or default_markerset()
-        for name, m in models.items():
+        for m in models.values():
             if m.card.n_markers != len(self.markerset) or m.card.markerset != self.markerset.name:
                 raise ModelError(
                     f"model {m.path} is for marker set {m.card.markerset!r} "
@@ -175,7 +176,8 @@ class Labeler:
     def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
         """Triads worth a PalmP view: combinations of the points nearest to where the PCA view
         predicts the triad markers, then the best geometric match; each must pass the
-        side-length check. At most ``triad_hypotheses``, most plausible first."""
+        side-length check. At most ``triad_hypotheses``, most plausible first.
+        """
         sides = np.asarray(self.markerset.triad_sides_mm)
         hyps: list[tuple[int, ...]] = []
         if c.predicted is not None and len(c.points) >= 3:

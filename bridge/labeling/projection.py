@@ -51,7 +51,9 @@ def pca_frame(points: np.ndarray) -> np.ndarray:
     return pca_frames(points[None])[0]
 
 
-def palm_frames(points: np.ndarray, triads: np.ndarray, flip: bool | np.ndarray = False) -> np.ndarray:
+def palm_frames(
+    points: np.ndarray, triads: np.ndarray, flip: bool | np.ndarray = False
+) -> np.ndarray:
     """PalmP frames (B, 3, 3) from observed points (B, P, 3) (NaN padded, triad included) and
     the triad's points (B, 3, 3) in marker-set triad order.
 
@@ -71,7 +73,7 @@ def palm_frames(points: np.ndarray, triads: np.ndarray, flip: bool | np.ndarray 
 
 
 def random_frames(n: int, rng: np.random.Generator) -> np.ndarray:
-    """n uniformly random rotation frames (n, 3, 3) (QR of Gaussian matrices, sign-fixed)."""
+    """N uniformly random rotation frames (n, 3, 3) (QR of Gaussian matrices, sign-fixed)."""
     q, r = np.linalg.qr(rng.normal(size=(n, 3, 3)))
     q = q * np.sign(np.diagonal(r, axis1=1, axis2=2))[:, None, :]
     q[np.linalg.det(q) < 0, :, 2] *= -1.0
@@ -79,7 +81,7 @@ def random_frames(n: int, rng: np.random.Generator) -> np.ndarray:
 
 
 def sphere_frames(n: int) -> np.ndarray:
-    """n frames (n, 3, 3) whose view directions d form a Fibonacci lattice on the sphere."""
+    """N frames (n, 3, 3) whose view directions d form a Fibonacci lattice on the sphere."""
     i = np.arange(n) + 0.5
     z = 1.0 - 2.0 * i / n
     phi = np.pi * (1.0 + 5**0.5) * i
@@ -91,7 +93,8 @@ def sphere_frames(n: int) -> np.ndarray:
 
 def view_frames(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
     """Frames (B, 3, 3) looking along directions (B, 3) at points (B, P, 3) (NaN padded), with
-    u the principal in-plane axis of the projected points (sign: positive skewness)."""
+    u the principal in-plane axis of the projected points (sign: positive skewness).
+    """
     d = _unit(directions)
     ok = np.isfinite(points).all(axis=-1, keepdims=True)
     n = ok.sum(axis=1, keepdims=True)
@@ -104,12 +107,12 @@ def view_frames(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
 
 
 def random_directions(n: int, rng: np.random.Generator) -> np.ndarray:
-    """n uniformly random unit vectors (n, 3)."""
+    """N uniformly random unit vectors (n, 3)."""
     return _unit(rng.normal(size=(n, 3)))
 
 
 def sphere_directions(n: int) -> np.ndarray:
-    """n unit vectors (n, 3) spread uniformly on the sphere (Fibonacci lattice)."""
+    """N unit vectors (n, 3) spread uniformly on the sphere (Fibonacci lattice)."""
     return sphere_frames(n)[:, 2]
 
 
@@ -124,7 +127,8 @@ def in_plane_spread(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
 
 def rpa_frame(points: np.ndarray, rng: np.random.Generator, n_axes: int = 10) -> np.ndarray:
     """RPA frame (3, 3) of points (N, 3): of n_axes random view directions the one of largest
-    in-plane spread, with the canonical in-plane rotation."""
+    in-plane spread, with the canonical in-plane rotation.
+    """
     dirs = random_directions(n_axes, rng)
     best = dirs[int(np.argmax(in_plane_spread(points, dirs)))]
     return view_frames(points[None], best[None])[0]

@@ -57,7 +57,8 @@ def _triangles(ok_edge: np.ndarray) -> np.ndarray:
 
 def _scored(points, sides_mm, tol_mm, scale_range):
     """Matching triangles as arrays (roles (K, 3) point indices, error (K,), scale (K,)),
-    best first."""
+    best first.
+    """
     finite = np.flatnonzero(np.isfinite(points).all(axis=1))
     p = points[finite]
     t = np.asarray(sides_mm, dtype=np.float64)
@@ -89,7 +90,8 @@ def triad_candidates(
     sides_mm: template side lengths (p0-p1, p1-p2, p0-p2) in mm. Non-finite points are ignored.
     """
     roles, err, scale = _scored(points, sides_mm, tol_mm, scale_range)
-    return [TriadMatch(tuple(map(int, r)), float(e), float(s)) for r, e, s in zip(roles, err, scale)]
+    return [TriadMatch(tuple(map(int, r)), float(e), float(s))
+            for r, e, s in zip(roles, err, scale)]
 
 
 def find_triads(

@@ -94,7 +94,8 @@ def make_batch(
         pts = pts * rng.uniform(0.8, 1.2, size=(b, 1, 1))
         pts = pts + rng.normal(scale=0.5, size=pts.shape)
     truth = pts.copy()
-    k_occ = rng.integers(0, MAX_OCCLUDED + 1, size=b) if n_occluded is None else np.full(b, n_occluded)
+    k_occ = (rng.integers(0, MAX_OCCLUDED + 1, size=b) if n_occluded is None
+             else np.full(b, n_occluded))
     k_gh = rng.integers(0, MAX_GHOSTS + 1, size=b) if n_ghosts is None else np.full(b, n_ghosts)
     observed = np.full((b, m + MAX_GHOSTS, 3), np.nan)
     observed[:, :m] = pts

@@ -72,7 +72,8 @@ def export(checkpoint: Path, out_dir: Path, command: str = "") -> Path:
         "training": {
             "epochs": cfg.epochs, "samples_per_epoch": cfg.samples_per_epoch,
             "batch_size": cfg.batch_size, "lr": cfg.lr, "seed": cfg.seed,
-            "augmentation": "random rotation, scale 0.8-1.2, 0.5 mm noise, 0-5 occluded, 0-3 ghosts",
+            "augmentation": "random rotation, scale 0.8-1.2, 0.5 mm noise, "
+                            "0-5 occluded, 0-3 ghosts",
             "best_epoch": best["epoch"],
             "command": command or "handbridge train --method " + cfg.method,
             "machine": f"{platform.machine()} CPU, torch {torch.__version__}",

@@ -26,7 +26,8 @@ class LabelNet(nn.Module):
         c_in = 1
         for c in channels:
             for _ in range(convs_per_block):
-                layers += [nn.Conv2d(c_in, c, 3, padding=1), nn.BatchNorm2d(c), nn.ReLU(inplace=True)]
+                layers += [nn.Conv2d(c_in, c, 3, padding=1), nn.BatchNorm2d(c),
+                           nn.ReLU(inplace=True)]
                 c_in = c
             layers.append(nn.MaxPool2d(2))
             size //= 2

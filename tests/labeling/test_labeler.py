@@ -1,8 +1,8 @@
 """The Labeler with the shipped models on User 4 frames (a user the models never saw)."""
 
 import json
-from pathlib import Path
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
