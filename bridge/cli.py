@@ -12,6 +12,8 @@ import importlib
 import logging
 import sys
 
+from .errors import HandbridgeError
+
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("bridge.demo", "publisher, bridge and a live terminal view on loopback"),
     "serve": ("bridge.service", "run the bridge: marker frames in, hand poses out"),
@@ -67,7 +69,11 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "_import_error", None):
         print(f"handbridge {args.command}: {args._import_error}", file=sys.stderr)
         return 2
-    return int(importlib.import_module(args._module).run(args) or 0)
+    try:
+        return int(importlib.import_module(args._module).run(args) or 0)
+    except HandbridgeError as exc:  # a clear message, not a traceback, for expected errors
+        print(f"handbridge {args.command}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

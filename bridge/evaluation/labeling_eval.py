@@ -133,8 +133,8 @@ def make_labeler(models: Path, method: str, passes: int | None, seed: int) -> tu
 def run(args: argparse.Namespace) -> int:
     """Entry of ``handbridge eval``."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    labeler, passes = make_labeler(args.models, args.method, args.passes, args.seed)
     frames, _ = sample_frames(args.data, args.max_frames)
+    labeler, passes = make_labeler(args.models, args.method, args.passes, args.seed)
     numbers = evaluate(labeler, frames, args.method, args.occlude, args.ghosts, args.seed,
                        args.scale)
     settings = {"data": args.data, "occlude": args.occlude, "ghosts": args.ghosts,

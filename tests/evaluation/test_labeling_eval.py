@@ -33,9 +33,11 @@ def test_eval_is_reproducible_with_a_seed(tmp_path):
 
 
 def test_eval_reports_a_missing_folder(tmp_path, capsys):
-    import pytest
+    assert main(["eval", "--data", str(tmp_path / "nope"), "--method", "pca"]) == 2
+    assert "no such file or folder" in capsys.readouterr().err
 
-    from bridge.errors import RecordingError
 
-    with pytest.raises(RecordingError, match="no such file"):
-        main(["eval", "--data", str(tmp_path / "nope"), "--method", "pca"])
+def test_eval_reports_missing_models(tmp_path, capsys):
+    rc = main(["eval", "--data", DATA, "--method", "pca", "--models", str(tmp_path)])
+    assert rc == 2
+    assert "missing models" in capsys.readouterr().err
