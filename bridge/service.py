@@ -23,6 +23,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -365,7 +366,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hands", type=int, choices=[1, 2], help="hands per source")
     parser.add_argument("--sides", nargs="+", choices=["left", "right"],
                         help="the hands expected (default: right; --hands 2: left right)")
-    parser.add_argument("--models", metavar="DIR", help="models folder (default: models)")
+    parser.add_argument("--models", metavar="DIR", help="models folder (default: ./models)")
     parser.add_argument("--method", choices=["rpa", "pca", "palmp", "multi"])
     parser.add_argument("--calibration", metavar="FILE", help="hand calibration JSON")
     parser.add_argument("--no-ik", action="store_true", help="publish labeled markers only")
@@ -401,10 +402,12 @@ def settings_from_args(args: argparse.Namespace) -> BridgeSettings:
 def build_service(settings: BridgeSettings, conf: zenoh.Config) -> BridgeService:
     """The service with the shipped labeler and, unless disabled, Pinocchio IK."""
     from .labeling import Labeler
+    from .labeling.model import DEFAULT_MODELS
 
-    labeler = Labeler.from_models(settings.models_dir)
+    folder = Path(settings.models_dir) if settings.models_dir else DEFAULT_MODELS
+    labeler = Labeler.from_models(folder)
     ik_factory = pinocchio_ik_factory(settings) if settings.ik else None
-    models = tuple(sorted(getattr(labeler, "models", {}) or ()))
+    models = tuple(sorted(str(p) for p in folder.glob("*.onnx")))
     return BridgeService(settings, conf, labeler.label, ik_factory, models=models)
 
 

@@ -6,7 +6,7 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "bridge_id": "bridge",          # last chunk of the status and liveliness keys
       "source": "*",                  # marker source id to subscribe to ("*": every source)
       "sides": ["right"],             # hands expected per source: one or two of left/right
-      "models_dir": "models",         # the ONNX models and their model cards
+      "models_dir": null,             # the ONNX models and cards; null: the repository's models/
       "method": "palmp",              # CNN method for relabeling
       "retry_method": "multi",        # CNN method after a labeling fails the IK check
       "calibration": null,            # hand calibration JSON (bridge.ik), null: the default
@@ -51,7 +51,7 @@ class BridgeSettings:
     bridge_id: str = "bridge"
     source: str = "*"
     sides: tuple[str, ...] = ("right",)
-    models_dir: str = "models"
+    models_dir: str | None = None
     method: str = "palmp"
     retry_method: str = "multi"
     calibration: str | None = None

@@ -1,0 +1,216 @@
+"""``handbridge bench``: publisher, bridge and subscriber as separate processes on loopback.
+
+::
+
+    handbridge bench [--data PATH ...] [--rate HZ] [--hands 1|2] [--seconds S]
+                     [--occlusion-bursts] [--json OUT]
+
+The bridge (``handbridge serve``) and the publisher (``handbridge publish --truth``) run as
+subprocesses on a free 127.0.0.1 port; this process is the subscriber (``PoseMonitor``). The
+replay runs S seconds at HZ, then the rate is doubled for 2 s runs until frames are dropped
+(up to 3840 Hz): the last rate without a drop is ``max_rate_hz_no_drops`` (0 when the main run
+dropped frames already). Default data: the shipped demo recording (han2018 User 4).
+
+JSON keys: ``frames_sent`` (marker frames seen on the wire), ``frames_received`` (pose frames),
+``dropped`` (sent - received), ``frame_label_accuracy`` (fraction of scored frames in which
+every visible marker of every hand is labeled right), ``e2e_ms_p50/p99`` (publish to pose
+received), ``bridge_ms_p50_tracking`` / ``bridge_ms_p50_relabel`` (bridge time per frame, all
+hands, receive to publish, for frames where every hand was tracked / some hand was not),
+``max_rate_hz_no_drops``, the bridge's counters and the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import asdict
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from ..keys import alive_key, status_key
+from ..zenoh_config import free_tcp_port, loopback_config
+from .monitor import PoseMonitor
+
+SOURCE_ID = "bench"
+BRIDGE_ID = "bench"
+MAX_SWEEP_HZ = 3840.0
+SWEEP_SECONDS = 2.0
+
+
+def default_data(hands: int) -> list[Path]:
+    """The shipped demo recording: the right hand, or left and right."""
+    sides = ("left", "right") if hands == 2 else ("right",)
+    return [Path(str(resources.files("bridge").joinpath(f"data/demo_{s}.trc"))) for s in sides]
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "bridge.cli", *args]
+
+
+def wait_for_bridge(session: zenoh.Session, bridge_id: str, timeout_s: float,
+                    proc: subprocess.Popen | None = None) -> None:
+    """Block until the bridge's liveliness token is up; raises RuntimeError on timeout/exit."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc is not None and proc.poll() is not None:
+            raise RuntimeError(f"the bridge exited with code {proc.returncode} before it was up")
+        if any(r.ok is not None for r in session.liveliness().get(alive_key(bridge_id),
+                                                                   timeout=0.5)):
+            return
+        time.sleep(0.1)
+    raise RuntimeError(f"no bridge {bridge_id!r} after {timeout_s:.0f} s")
+
+
+def query_counters(session: zenoh.Session, bridge_id: str) -> dict[str, Any]:
+    """The bridge's full counters (the JSON attachment of its status reply); {} if none."""
+    for reply in session.get(status_key(bridge_id), timeout=2.0):
+        if reply.ok is not None and reply.ok.attachment is not None:
+            return json.loads(reply.ok.attachment.to_bytes())
+    return {}
+
+
+class _Markers:
+    """Counts the marker frames on the wire (what the publisher really sent)."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        from ..keys import markers_key
+
+        self.n = 0
+        self._sub = session.declare_subscriber(markers_key(SOURCE_ID), self._on)
+
+    def _on(self, _sample: zenoh.Sample) -> None:
+        self.n += 1
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+def publish(endpoint: str, data: list[Path], rate: float, seconds: float, bursts: bool,
+            seed: int = 0) -> int:
+    """Run ``handbridge publish`` to the end; its exit code."""
+    frames = max(1, int(round(rate * seconds)))
+    cmd = _cli("publish", "--connect", endpoint, "--source-id", SOURCE_ID, "--rate", f"{rate:g}",
+               "--truth", "--loop", "--frames", str(frames), "--seed", str(seed),
+               *(["--occlusion-bursts"] if bursts else []), *map(str, data))
+    return subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          timeout=seconds + 60).returncode
+
+
+def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts: bool,
+              sweep: bool = True, progress: Any = print) -> dict[str, Any]:
+    """The whole benchmark; returns the JSON report as a dict."""
+    port = free_tcp_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    bridge = subprocess.Popen(
+        _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands)),
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )
+    try:
+        with zenoh.open(loopback_config(connect=[endpoint])) as session:
+            wait_for_bridge(session, BRIDGE_ID, 120.0, bridge)
+            monitor, markers = PoseMonitor(session, SOURCE_ID), _Markers(session)
+            time.sleep(0.3)
+            progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
+                     + (" with occlusion bursts" if bursts else ""))
+            publish(endpoint, data, rate, seconds, bursts)
+            time.sleep(0.5)
+            main = monitor.summary()
+            sent = markers.n
+            counters = query_counters(session, BRIDGE_ID)
+            max_rate = rate if sent - main.frames_received == 0 else 0.0
+            sweep_log = []
+            r = rate * 2
+            while sweep and max_rate and r <= MAX_SWEEP_HZ:
+                monitor.reset()
+                markers.n = 0
+                time.sleep(SWEEP_SECONDS / 4)  # a silence: the bridge takes it as a restart
+                publish(endpoint, data, r, SWEEP_SECONDS, bursts, seed=1)
+                time.sleep(0.3)
+                got = monitor.summary().frames_received
+                sweep_log.append({"rate_hz": r, "sent": markers.n, "received": got})
+                progress(f"  sweep {r:g} Hz: sent {markers.n}, received {got}")
+                if markers.n - got:
+                    break
+                max_rate, r = r, r * 2
+            monitor.close()
+            markers.close()
+    finally:
+        bridge.send_signal(signal.SIGTERM)
+        try:
+            _, err = bridge.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            bridge.kill()
+            _, err = bridge.communicate()
+    if bridge.returncode not in (0, -signal.SIGTERM):
+        raise RuntimeError(f"the bridge exited with {bridge.returncode}: {err[-2000:]}")
+    report = {
+        "frames_sent": sent,
+        "frames_received": main.frames_received,
+        "dropped": sent - main.frames_received,
+        **{k: v for k, v in asdict(main).items() if k not in ("frames_received",)},
+        "max_rate_hz_no_drops": max_rate,
+        "sweep": sweep_log,
+        "rate_hz": rate,
+        "hands": hands,
+        "seconds": seconds,
+        "occlusion_bursts": bursts,
+        "data": [str(p) for p in data],
+        "bridge_counters": counters,
+        "machine": {"platform": platform.platform(), "processor": platform.processor(),
+                    "cpus": os.cpu_count(), "python": platform.python_version()},
+    }
+    return report
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``handbridge bench`` (exactly the documented interface)."""
+    parser.add_argument("--data", nargs="+", metavar="PATH",
+                        help="recordings: one per hand (default: the shipped demo)")
+    parser.add_argument("--rate", type=float, default=120.0, metavar="HZ")
+    parser.add_argument("--hands", type=int, choices=[1, 2], default=1)
+    parser.add_argument("--seconds", type=float, default=10.0, metavar="S")
+    parser.add_argument("--occlusion-bursts", action="store_true")
+    parser.add_argument("--json", metavar="OUT", help="write the report here")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``handbridge bench``: prints the report (and writes --json)."""
+    data = [Path(p) for p in args.data] if args.data else default_data(args.hands)
+    if len(data) != args.hands:
+        print(f"handbridge bench: --hands {args.hands} needs {args.hands} recording(s), "
+              f"got {len(data)}", file=sys.stderr)
+        return 2
+    if not (args.rate > 0 and args.seconds > 0):
+        print("handbridge bench: --rate and --seconds must be positive", file=sys.stderr)
+        return 2
+    try:
+        report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts)
+    except (RuntimeError, subprocess.TimeoutExpired) as exc:
+        print(f"handbridge bench: {exc}", file=sys.stderr)
+        return 1
+    text = json.dumps(_clean(report), indent=2, default=str)
+    print(text)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    return 0
+
+
+def _clean(value: Any) -> Any:
+    """NaN (nothing measured) as null: strict JSON."""
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_clean(v) for v in value]
+    return value
