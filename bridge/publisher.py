@@ -8,19 +8,21 @@ Library::
 publishes each SourceFrame on ``handtrack/v1/markers/<source_id>`` (and, with ``truth``, its
 MarkerTruth on ``handtrack/v1/truth/<source_id>``, put *before* the frame so that a consumer
 has the truth when the frame's poses arrive). QoS: express (no batching),
-``CongestionControl.DROP`` (a slow network drops frames instead of stalling the tracker),
-``Priority.REAL_TIME``; encoding ``application/protobuf``.
+``CongestionControl.DROP`` (a slow network or a busy machine drops frames instead of stalling
+the tracker; Zenoh drops a message its queue cannot take within ~1 ms), ``Priority.REAL_TIME``;
+encoding ``application/protobuf``. ``block=True`` (``--block``) uses ``CongestionControl.BLOCK``
+instead: nothing is dropped, the publisher waits (tests, offline evaluation).
 
 Pacing: a self-paced (live) source is published as it delivers. Otherwise frame k is sent at
 ``t0 + k / rate_hz`` on ``time.perf_counter_ns`` (drift-free: no error accumulates). When the
 publisher falls more than one period behind (a stalled machine), the schedule restarts from
-now instead of sending the backlog in a burst; ``PublishStats.late`` counts those restarts.
+now instead of sending the backlog in a burst; ``PublishStats.restarts`` counts those.
 
 Command line::
 
     handbridge publish [zenoh flags] [--source-id ID] [--rate HZ] [--loop] [--occlusion-bursts]
                        [--ghosts G] [--seed S] [--truth] [--frames N]
-                       [--wait-for-subscriber S] FILE [FILE2]
+                       [--block] [--wait-for-subscriber S] FILE [FILE2]
     handbridge publish [zenoh flags] --natnet SERVER [--natnet-local IP] [--natnet-unicast]
 """
 
@@ -46,25 +48,62 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class PublishStats:
-    """Progress of a publisher: frames sent, seconds since the first, their mean rate (Hz)."""
+    """Progress of a publisher.
+
+    frames_sent; elapsed_s since the first frame; rate_hz, their mean rate; restarts of the
+    schedule (fell behind by more than a period); mean_late_ms / max_late_ms: how long after
+    its due time each frame was handed to Zenoh (0 for a self-paced source).
+    """
 
     frames_sent: int
     elapsed_s: float
     rate_hz: float
-    late: int
+    restarts: int = 0
+    mean_late_ms: float = 0.0
+    max_late_ms: float = 0.0
 
     def __str__(self) -> str:
         return (
-            f"sent {self.frames_sent} frames in {self.elapsed_s:.1f} s "
-            f"({self.rate_hz:.1f} Hz, {self.late} schedule restarts)"
+            f"sent {self.frames_sent} frames in {self.elapsed_s:.1f} s ({self.rate_hz:.1f} Hz; "
+            f"late mean {self.mean_late_ms:.3f} ms, max {self.max_late_ms:.3f} ms; "
+            f"{self.restarts} schedule restarts)"
         )
 
 
-def _publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+class _Schedule:
+    """Due times t0 + k * period on perf_counter_ns; restarts from now when a period behind."""
+
+    def __init__(self, rate_hz: float) -> None:
+        self.period_ns = round(1e9 / rate_hz)
+        self.t0 = self.first = time.perf_counter_ns()
+        self.restarts = self.late_sum_ns = self.late_max_ns = 0
+
+    def wait(self, k: int, stop: threading.Event) -> bool:
+        """Wait until frame k is due; False when stop was set meanwhile."""
+        due = self.t0 + k * self.period_ns
+        now = time.perf_counter_ns()
+        if now - due > self.period_ns:  # fell behind: restart the schedule, no burst
+            self.t0, self.restarts = now - k * self.period_ns, self.restarts + 1
+            due = now
+        elif due > now and stop.wait((due - now) / 1e9):
+            return False
+        late = max(0, time.perf_counter_ns() - due)
+        self.late_sum_ns += late
+        self.late_max_ns = max(self.late_max_ns, late)
+        return True
+
+    def stats(self, sent: int) -> PublishStats:
+        elapsed = (time.perf_counter_ns() - self.first) / 1e9
+        rate = (sent - 1) / elapsed if sent > 1 and elapsed > 0 else 0.0
+        mean = self.late_sum_ns / sent / 1e6 if sent else 0.0
+        return PublishStats(sent, elapsed, rate, self.restarts, mean, self.late_max_ns / 1e6)
+
+
+def _publisher(session: zenoh.Session, key: str, block: bool) -> zenoh.Publisher:
     return session.declare_publisher(
         key,
         encoding=zenoh.Encoding.APPLICATION_PROTOBUF,
-        congestion_control=zenoh.CongestionControl.DROP,
+        congestion_control=zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP,
         priority=zenoh.Priority.REAL_TIME,
         express=True,
     )
@@ -82,6 +121,7 @@ def run_publisher(
     progress: Callable[[PublishStats], None] | None = None,
     progress_interval_s: float = 1.0,
     wait_for_subscriber_s: float = 0.0,
+    block: bool = False,
 ) -> PublishStats:
     """Publish the source's frames until it ends, max_frames, or stop is set.
 
@@ -89,7 +129,8 @@ def run_publisher(
     truth: also publish MarkerTruth (the source must yield truth). progress: called every
     progress_interval_s with the running PublishStats. wait_for_subscriber_s: first wait up
     to this long for a subscriber of the markers key (so a replay loses no first frames);
-    publishing starts anyway when it expires.
+    publishing starts anyway when it expires. block: CongestionControl.BLOCK instead of
+    DROP, so that no frame is lost (tests, offline evaluation) at the price of stalling.
     """
     keys.check_id(source_id, "source id")
     if source_id == keys.WILDCARD:
@@ -98,24 +139,18 @@ def run_publisher(
     if not rate > 0:
         raise HandbridgeError(f"publish rate must be positive, got {rate_hz!r}")
     stop = stop or threading.Event()
-    markers = _publisher(session, keys.markers_key(source_id))
-    truths = _publisher(session, keys.truth_key(source_id)) if truth else None
+    markers = _publisher(session, keys.markers_key(source_id), block)
+    truths = _publisher(session, keys.truth_key(source_id), block) if truth else None
     _wait_for_subscriber(markers, wait_for_subscriber_s, stop)
-    period_ns = round(1e9 / rate)
-    sent = late = 0
-    t0 = first = time.perf_counter_ns()
-    next_report = first + int(progress_interval_s * 1e9)
+    schedule = _Schedule(rate)
+    sent = 0
+    next_report = schedule.first + int(progress_interval_s * 1e9)
     try:
         for frame in source:
             if stop.is_set() or (max_frames is not None and sent >= max_frames):
                 break
-            if not source.self_paced:
-                due = t0 + sent * period_ns
-                now = time.perf_counter_ns()
-                if now - due > period_ns:  # fell behind: restart the schedule, no burst
-                    t0, late = now - sent * period_ns, late + 1
-                elif due > now and stop.wait((due - now) / 1e9):
-                    break
+            if not source.self_paced and not schedule.wait(sent, stop):
+                break
             if truths is not None:
                 truths.put(_truth_bytes(frame, source_id, source.hand_sides))
             markers.put(
@@ -128,15 +163,14 @@ def run_publisher(
                 )
             )
             sent += 1
-            now = time.perf_counter_ns()
-            if progress is not None and now >= next_report:
-                progress(_stats(sent, first, now, late))
-                next_report = now + int(progress_interval_s * 1e9)
+            if progress is not None and time.perf_counter_ns() >= next_report:
+                progress(schedule.stats(sent))
+                next_report = time.perf_counter_ns() + int(progress_interval_s * 1e9)
     finally:
         markers.undeclare()
         if truths is not None:
             truths.undeclare()
-    return _stats(sent, first, time.perf_counter_ns(), late)
+    return schedule.stats(sent)
 
 
 def _wait_for_subscriber(pub: zenoh.Publisher, timeout_s: float, stop: threading.Event) -> None:
@@ -146,11 +180,6 @@ def _wait_for_subscriber(pub: zenoh.Publisher, timeout_s: float, stop: threading
             return
     if timeout_s > 0 and not pub.matching_status.matching:
         log.warning("no subscriber of %s after %.1f s; publishing anyway", pub.key_expr, timeout_s)
-
-
-def _stats(sent: int, first: int, now: int, late: int) -> PublishStats:
-    elapsed = (now - first) / 1e9
-    return PublishStats(sent, elapsed, (sent - 1) / elapsed if sent > 1 and elapsed else 0.0, late)
 
 
 def _truth_bytes(frame: SourceFrame, source_id: str, sides: tuple[str, ...]) -> bytes:
@@ -205,6 +234,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--natnet-unicast", action="store_true", help="NatNet unicast")
     parser.add_argument(
+        "--block", action="store_true", help="never drop frames (CongestionControl.BLOCK)"
+    )
+    parser.add_argument(
         "--wait-for-subscriber",
         type=float,
         default=0.0,
@@ -254,7 +286,8 @@ def run(args: argparse.Namespace) -> int:
             stats = run_publisher(session, source, source_id, rate, truth=args.truth,
                                   max_frames=args.frames, stop=stop,
                                   progress=lambda s: print(s, flush=True),
-                                  wait_for_subscriber_s=args.wait_for_subscriber)  # fmt: skip
+                                  wait_for_subscriber_s=args.wait_for_subscriber,
+                                  block=args.block)  # fmt: skip
     except KeyboardInterrupt:
         stop.set()
         return 0

@@ -90,7 +90,7 @@ def test_frames_and_truth_match_the_recordings(collector: Collector) -> None:
     source = ReplaySource.from_paths([LEFT, RIGHT], ReplayConfig(ghosts=1, seed=3))
     with zenoh.open(loopback_config(connect=[collector.endpoint])) as session:
         stats = run_publisher(session, source, "tracker1", rate_hz=400.0, truth=True,
-                              wait_for_subscriber_s=5.0)  # fmt: skip
+                              wait_for_subscriber_s=5.0, block=True)  # fmt: skip
         collector.wait(8)
     assert stats.frames_sent == 8
     assert sorted(collector.frames) == list(range(8)) and sorted(collector.truths) == list(range(8))
@@ -107,6 +107,16 @@ def test_frames_and_truth_match_the_recordings(collector: Collector) -> None:
         sent = f.points_mm[t.labels >= 0]
         np.testing.assert_allclose(np.sort(sent, axis=0), np.sort(real, axis=0), atol=1e-4)
         assert f.tracker_timestamp_ns == round(n * 1e9 / 120)
+
+
+def test_default_qos_drops_rather_than_blocks(collector: Collector) -> None:
+    from bridge.publisher import _publisher
+
+    with zenoh.open(loopback_config(connect=[collector.endpoint])) as session:
+        pub = _publisher(session, keys.markers_key("q"), block=False)
+        assert pub.congestion_control == zenoh.CongestionControl.DROP
+        assert pub.priority == zenoh.Priority.REAL_TIME
+        pub.undeclare()
 
 
 def test_pacing_is_never_faster_than_the_rate(collector: Collector) -> None:
@@ -149,7 +159,7 @@ def test_self_paced_source_and_truth_errors(collector: Collector) -> None:
     with zenoh.open(loopback_config(connect=[collector.endpoint])) as session:
         t0 = time.perf_counter()
         stats = run_publisher(session, LiveFake(), "live", rate_hz=1.0,
-                              wait_for_subscriber_s=5.0)  # fmt: skip
+                              wait_for_subscriber_s=5.0, block=True)  # fmt: skip
         assert time.perf_counter() - t0 < 5.0 + 2.0  # not paced at 1 Hz
         collector.wait(5)
         with pytest.raises(HandbridgeError, match="needs a source with ground truth"):
@@ -165,7 +175,8 @@ def test_command_line_publishes(collector: Collector) -> None:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     cmd = [sys.executable, "-m", "bridge.cli", "publish", "--connect", collector.endpoint,
            "--source-id", "cli", "--rate", "240", "--truth", "--ghosts", "2",
-           "--occlusion-bursts", "--wait-for-subscriber", "10", str(LEFT), str(RIGHT)]  # fmt: skip
+           "--occlusion-bursts", "--wait-for-subscriber", "10", "--block",
+           str(LEFT), str(RIGHT)]  # fmt: skip
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=env)
     assert out.returncode == 0, out.stderr
     assert "publishing" in out.stdout and "done: sent 8 frames" in out.stdout
