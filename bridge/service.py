@@ -6,11 +6,11 @@ DROP, express), answers ``handtrack/v1/status/<bridge_id>`` with a BridgeStatus 
 the reply's attachment holds every counter as JSON), and holds the liveliness token
 ``handtrack/v1/alive/bridge/<bridge_id>``.
 
-Threads: Zenoh's callback only stamps the receive time and appends the bytes to a bounded queue
-(``queue_size``, default 2); when it is full the oldest frame is dropped and counted as
-``skipped``, so a slow frame never builds latency. One worker thread decodes, orders, runs the
-Pipeline and publishes. Failure modes (each counted, logged at most once per
-``log_interval_s``, and the service keeps running): see docs/service.md.
+Threads: Zenoh's callback stamps the receive time, decodes (a malformed payload is counted
+there) and appends the frame to a bounded queue (``queue_size``, default 2); when it is full the
+oldest frame is dropped and counted as ``skipped``, so a slow frame never builds latency. One
+worker thread orders the frames, runs the Pipeline and publishes. Failure modes (each counted,
+logged at most once per ``log_interval_s``, and the service keeps running): docs/service.md.
 """
 
 from __future__ import annotations
@@ -36,7 +36,13 @@ from .markerset import default_markerset
 from .pipeline import IKFactory, Pipeline, pinocchio_ik_factory
 from .settings import BridgeSettings
 from .tracking.tracker import LabelFn
-from .wire.convert import Status, decode_marker_frame, encode_pose_frame, encode_status
+from .wire.convert import (
+    RawMarkerFrame,
+    Status,
+    decode_marker_frame,
+    encode_pose_frame,
+    encode_status,
+)
 
 log = logging.getLogger(__name__)
 
@@ -108,7 +114,7 @@ class BridgeService:
         self._lock = threading.Lock()  # counters and latency ring
         self._latency_ns = np.zeros(settings.latency_window, dtype=np.int64)
         self._n_latency = 0
-        self._queue: deque[tuple[str, bytes, int]] = deque()
+        self._queue: deque[tuple[RawMarkerFrame, int]] = deque()
         self._cond = threading.Condition()
         self._stop = threading.Event()
         self._order: dict[str, _SourceOrder] = {}
@@ -185,16 +191,26 @@ class BridgeService:
     # -- zenoh callbacks (keep them short) ------------------------------------------------
     def _on_sample(self, sample: zenoh.Sample) -> None:
         t = time.time_ns()
-        item = (str(sample.key_expr), sample.payload.to_bytes(), t)
+        with self._lock:
+            self.counters.received += 1
+        try:  # decoding here (tens of microseconds) counts every malformed frame, even when
+            # the worker is busy and the frame would have been dropped from the queue
+            raw = decode_marker_frame(sample.payload.to_bytes(),
+                                      max_points=self.settings.max_points)
+        except MalformedFrame as exc:
+            with self._lock:
+                self.counters.malformed += 1
+                r = self.counters.malformed_reasons
+                r[exc.reason] = r.get(exc.reason, 0) + 1
+            self._warn.warning("malformed", "malformed frame on %s: %s", sample.key_expr, exc)
+            return
         with self._cond:
             if len(self._queue) >= self.settings.queue_size:
                 self._queue.popleft()
                 with self._lock:
                     self.counters.skipped += 1
-            self._queue.append(item)
+            self._queue.append((raw, t))
             self._cond.notify()
-        with self._lock:
-            self.counters.received += 1
 
     def _on_query(self, query: zenoh.Query) -> None:
         payload = encode_status(self.status())
@@ -256,11 +272,12 @@ class BridgeService:
                     self._cond.wait(timeout=0.1)
                 if not self._queue:
                     continue
-                key, data, t_recv = self._queue.popleft()
+                raw, t_recv = self._queue.popleft()
             try:
-                self._handle(key, data, t_recv)
+                self._handle(raw, t_recv)
             except Exception as exc:  # a bug must not stop the bridge: log, count, go on
-                log.exception("frame from %s failed: %s", key, exc)
+                log.exception("frame %d from %s failed: %s", raw.frame_number, raw.source_id,
+                              exc)
                 with self._lock:
                     self.counters.labeling_errors += 1
 
@@ -268,17 +285,8 @@ class BridgeService:
         with self._lock:
             setattr(self.counters, name, getattr(self.counters, name) + n)
 
-    def _handle(self, key: str, data: bytes, t_recv: int) -> None:
+    def _handle(self, raw: RawMarkerFrame, t_recv: int) -> None:
         s = self.settings
-        try:
-            raw = decode_marker_frame(data, max_points=s.max_points)
-        except MalformedFrame as exc:
-            with self._lock:
-                self.counters.malformed += 1
-                r = self.counters.malformed_reasons
-                r[exc.reason] = r.get(exc.reason, 0) + 1
-            self._warn.warning("malformed", "malformed frame on %s: %s", key, exc)
-            return
         if raw.dropped_non_finite:
             self._count("dropped_points_non_finite", raw.dropped_non_finite)
         if not self._in_order(raw.source_id, raw.frame_number, raw.tracker_timestamp_ns):

@@ -1,0 +1,99 @@
+"""Pipeline (no Zenoh): two hands of the shipped recording through split, track, label, pose."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bridge.errors import InvalidFrame
+from bridge.evaluation.monitor import frame_correct
+from bridge.pipeline import Pipeline
+from bridge.settings import BridgeSettings
+from bridge.wire.convert import MarkerTruthOut, RawMarkerFrame
+
+BOTH = BridgeSettings(sides=("left", "right"), ik=False)
+
+
+def raw_frames(demo_frames, n, rng, occlude=None):
+    """(RawMarkerFrame, MarkerTruthOut) for frames 0..n-1 of both hands, shuffled."""
+    out = []
+    for f in range(n):
+        pts, labels, hand = [], [], []
+        for h, side in enumerate(("left", "right")):
+            frame = demo_frames[side][f].copy()
+            if occlude is not None:
+                frame[occlude(f, side)] = np.nan
+            vis = np.flatnonzero(np.isfinite(frame[:, 0]))
+            pts.append(frame[vis])
+            labels.append(vis)
+            hand.append(np.full(len(vis), h))
+        pts, labels, hand = map(np.concatenate, (pts, labels, hand))
+        order = rng.permutation(len(pts))
+        raw = RawMarkerFrame(pts[order], "t", f, f * 8_333_333, 0)
+        out.append((raw, MarkerTruthOut("t", f, labels[order], hand[order], ("left", "right"))))
+    return out
+
+
+def test_two_hands_are_labeled_right_through_the_pipeline(reference_labeler, demo_frames):
+    pipe = Pipeline(BOTH, reference_labeler.label)
+    frames = raw_frames(demo_frames, 300, np.random.default_rng(0))
+    correct = []
+    for raw, truth in frames:
+        pose, info = pipe.process(raw, 0)
+        correct.append(frame_correct(raw.points_mm, truth, pose))
+    assert np.mean(correct) >= 0.99
+    assert reference_labeler.calls < 30  # tracking, not relabeling, carries the labels
+
+
+def test_occlusion_bursts_are_relabeled_and_stay_correct(reference_labeler, demo_frames):
+    rng = np.random.default_rng(1)
+    hidden = {s: rng.choice(19, size=(300 // 30, 2)) for s in ("left", "right")}
+
+    def occlude(f, side):
+        return hidden[side][f // 30] if f % 30 < 10 else []
+
+    pipe = Pipeline(BOTH, reference_labeler.label)
+    correct, states = [], []
+    for raw, truth in raw_frames(demo_frames, 300, rng, occlude):
+        pose, _ = pipe.process(raw, 0)
+        correct.append(frame_correct(raw.points_mm, truth, pose))
+        states += [h.state for h in pose.hands]
+    assert np.mean(correct) >= 0.99
+    assert states.count("relabeled") >= 10  # markers coming back went to the labeler
+
+
+def test_empty_frame_gives_lost_hands(reference_labeler):
+    pipe = Pipeline(BOTH, reference_labeler.label)
+    pose, _ = pipe.process(RawMarkerFrame(np.empty((0, 3)), "t", 0, 0, 0), 5)
+    assert [h.state for h in pose.hands] == ["lost", "lost"]
+    assert pose.bridge_receive_ns == 5 and pose.source_id == "t"
+
+
+def test_points_in_metres_labeled_as_millimetres_are_a_unit_suspect(reference_labeler,
+                                                                      demo_frames):
+    pipe = Pipeline(BOTH, reference_labeler.label)
+    pts = demo_frames["right"][0] * 1e-3  # a hand 0.2 mm across
+    pose, info = pipe.process(RawMarkerFrame(pts, "t", 0, 0, 0), 0)
+    assert info.unit_suspect and [h.state for h in pose.hands] == ["lost", "lost"]
+    assert reference_labeler.calls == 0
+
+
+def test_a_labeler_error_loses_the_frame_not_the_bridge(demo_frames):
+    def refuse(points_mm, *, method, side, known=None):
+        raise InvalidFrame(f"{len(points_mm)} points")
+
+    pipe = Pipeline(BOTH, refuse)
+    raw, _ = raw_frames(demo_frames, 1, np.random.default_rng(2))[0]
+    pose, info = pipe.process(raw, 0)
+    assert info.labeling_errors == 1 and [h.state for h in pose.hands] == ["lost", "lost"]
+
+
+def test_sources_are_tracked_apart(reference_labeler, demo_frames):
+    pipe = Pipeline(BridgeSettings(sides=("right",), ik=False), reference_labeler.label)
+    for f in range(3):
+        for src in ("a", "b"):
+            pts = demo_frames["right"][f if src == "a" else 200 + f]
+            pose, _ = pipe.process(RawMarkerFrame(pts, src, f, f * 8_333_333, 0), 0)
+            assert pose.source_id == src
+            got = pose.hands[0].marker_positions_m * 1e3
+            np.testing.assert_allclose(got, pts, atol=1e-6)
+    assert reference_labeler.calls == 2  # one full relabel per source, then tracking
