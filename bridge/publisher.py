@@ -75,11 +75,17 @@ class _Schedule:
 
     def __init__(self, rate_hz: float) -> None:
         self.period_ns = round(1e9 / rate_hz)
-        self.t0 = self.first = time.perf_counter_ns()
+        self.t0 = self.first = 0  # set when the first frame is sent
         self.restarts = self.late_sum_ns = self.late_max_ns = 0
+
+    def start(self) -> None:
+        """Anchor the schedule (and the stats) at the first frame, once it is in hand."""
+        if not self.first:
+            self.t0 = self.first = time.perf_counter_ns()
 
     def wait(self, k: int, stop: threading.Event) -> bool:
         """Wait until frame k is due; False when stop was set meanwhile."""
+        self.start()
         due = self.t0 + k * self.period_ns
         now = time.perf_counter_ns()
         if now - due > self.period_ns:  # fell behind: restart the schedule, no burst
@@ -93,7 +99,7 @@ class _Schedule:
         return True
 
     def stats(self, sent: int) -> PublishStats:
-        elapsed = (time.perf_counter_ns() - self.first) / 1e9
+        elapsed = (time.perf_counter_ns() - self.first) / 1e9 if self.first else 0.0
         rate = (sent - 1) / elapsed if sent > 1 and elapsed > 0 else 0.0
         mean = self.late_sum_ns / sent / 1e6 if sent else 0.0
         return PublishStats(sent, elapsed, rate, self.restarts, mean, self.late_max_ns / 1e6)
@@ -144,13 +150,17 @@ def run_publisher(
     _wait_for_subscriber(markers, wait_for_subscriber_s, stop)
     schedule = _Schedule(rate)
     sent = 0
-    next_report = schedule.first + int(progress_interval_s * 1e9)
+    next_report = 0
     try:
         for frame in source:
             if stop.is_set() or (max_frames is not None and sent >= max_frames):
                 break
-            if not source.self_paced and not schedule.wait(sent, stop):
+            if source.self_paced:
+                schedule.start()
+            elif not schedule.wait(sent, stop):
                 break
+            if not next_report:
+                next_report = schedule.first + int(progress_interval_s * 1e9)
             if truths is not None:
                 truths.put(_truth_bytes(frame, source_id, source.hand_sides))
             markers.put(
