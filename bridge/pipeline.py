@@ -196,9 +196,15 @@ class PinocchioIK:
         self.solver = ik.IKSolver(ik.HandModel.build(cal, side=side))
 
     def check(self, markers_mm: np.ndarray) -> tuple[bool, Any]:
-        """Solve; plausible when the solve succeeded and passes ``bridge.ik.is_plausible``."""
+        """Solve; plausible when the solve passes ``bridge.ik.is_plausible``.
+
+        Too few markers to solve says nothing against the labels: plausible, and the pose
+        keeps the last good one (state ``too_few_markers``).
+        """
         res = self.solver.solve(markers_mm, warm=True)
-        ok = bool(res.ok) and bool(self._ik.is_plausible(res))
+        if not res.ok and str(res.reason).startswith("too_few_markers"):
+            return True, res
+        ok = bool(self._ik.is_plausible(res))
         if not ok:
             self.solver.reset()  # a wrong labeling must not warm-start the next attempt
         return ok, res
