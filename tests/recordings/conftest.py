@@ -19,7 +19,9 @@ def han_right() -> Path:
     return FIXTURES / "han2018_user1_seq10_right_8frames.trc"
 
 
-def _cell(v: float) -> str:
+def _cell(v: object) -> str:
+    if isinstance(v, str):
+        return v
     return "" if np.isnan(v) else f"{v:.10g}"
 
 
@@ -35,11 +37,13 @@ def write_motive_csv(
     label_col: int = 1,
     parent_row: bool = False,
     extras: bool = True,
+    timecode: bool = False,
 ) -> Path:
     """A Motive 1.23-style CSV export; NaN is written as an empty cell.
 
     extras: add rigid-body, rigid-body-marker and unlabeled-marker columns around the labeled
-    Marker columns (the reader must skip them).
+    Marker columns (the reader must skip them). timecode: a ``TimeCode`` column after the time,
+    with empty header cells above it (as some Motive versions write).
     """
     n_frames = len(frames_mm)
     scale = MOTIVE_SCALE[unit]
@@ -73,7 +77,9 @@ def write_motive_csv(
         for a, axis in enumerate("XYZ"):
             cols.append(("Marker", "Unlabeled 1000", "1000", "Position", axis,
                          rng.random(n_frames) + a))  # fmt: skip
-    lead = ["", ""]
+    if timecode:
+        stamps = np.array([f"15:26:46:{f % 120:02d}.02" for f in range(n_frames)], dtype=object)
+        cols.insert(0, ("", "", "", "", "TimeCode", stamps))
     label_cells = (lambda lab: [lab, ""]) if label_col == 0 else (lambda lab: ["", lab])
     rows = [meta, []]
     rows.append(label_cells("Type") + [c[0] for c in cols])
@@ -81,7 +87,7 @@ def write_motive_csv(
     rows.append(label_cells("ID") + [c[2] for c in cols])
     if parent_row:
         rows.append(label_cells("Parent") + [c[1].split(":")[0] for c in cols])
-    rows.append(lead + [c[3] for c in cols])
+    rows.append(["", ""] + [c[3] for c in cols])
     rows.append(["Frame", "Time (Seconds)"] + [c[4] for c in cols])
     for f in range(n_frames):
         rows.append([str(f), f"{f / rate:.6f}"] + [_cell(c[5][f]) for c in cols])

@@ -26,11 +26,15 @@ NAMES = list(default_markerset().names)
 
 
 @pytest.mark.parametrize("unit", ["Millimeters", "Centimeters", "Meters"])
-@pytest.mark.parametrize("numbered,label_col,parent", [(True, 1, False), (False, 0, True)])
-def test_round_trip(tmp_path: Path, motive_writer, truth: np.ndarray, unit: str,
-                    numbered: bool, label_col: int, parent: bool) -> None:  # fmt: skip
+@pytest.mark.parametrize(
+    "numbered,label_col,parent,timecode", [(True, 1, False, False), (False, 0, True, True)]
+)
+def test_round_trip(
+    tmp_path: Path, motive_writer, truth: np.ndarray, unit: str, numbered: bool,
+    label_col: int, parent: bool, timecode: bool,
+) -> None:  # fmt: skip
     path = motive_writer(tmp_path / "take.csv", truth, NAMES, unit=unit, numbered=numbered,
-                         label_col=label_col, parent_row=parent)  # fmt: skip
+                         label_col=label_col, parent_row=parent, timecode=timecode)  # fmt: skip
     rec = load_recording(path)
     assert rec.rate_hz == 120.0 and len(rec) == 8
     assert rec.labels == NAMES  # rigid bodies, their markers and unlabeled markers skipped
