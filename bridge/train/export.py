@@ -79,8 +79,9 @@ def export(checkpoint: Path, out_dir: Path, command: str = "") -> Path:
             "machine": f"{platform.machine()} CPU, torch {torch.__version__}",
         },
         "validation": {
-            "set": "User 4, random rotation, no occlusion/ghosts, matching labels (training proxy; "
-                   "see README for `handbridge eval`)",
+            "set": f"{cfg.val_frames} frames of User 4 with the training corruption (random "
+                   "rotation, 0-5 occluded, 0-3 ghosts), labels by matching; a training proxy, "
+                   "see the README for `handbridge eval`",
             "marker_accuracy": round(best["val_marker_accuracy"], 4),
             "frame_accuracy": round(best["val_frame_accuracy"], 4),
         },

@@ -2,8 +2,8 @@
 
 Runs on CPU with bf16 autocast and channels_last (fast on AMX CPUs); checkpoints every epoch
 to ``<out>/last.pt`` and keeps the best validation epoch in ``<out>/best.pt``; a rerun of the
-same command resumes. Validation: User 4 frames with a random rotation, no corruption,
-labels from the minimum-cost matching (the metric the labeler reports).
+same command resumes. Validation: User 4 frames with the training corruption (random
+rotation, 0-5 occluded, 0-3 ghosts; fixed seed), labels from the minimum-cost matching.
 """
 
 from __future__ import annotations
