@@ -91,8 +91,16 @@ class Labeler:
         rpa_axes: int = 10,
         triad_tol_mm: float = DEFAULT_TOL_MM,
         triad_hypotheses: int = 2,
+        triad_sides_mm: tuple[float, float, float] | None = None,
+        accept_rms_mm: float | None = None,
         seed: int = 0,
     ) -> None:
+        """models: {"rpa", "pca", "palmp"} -> LabelModel. gate_mm: matching gate.
+        multi_views / rpa_axes: views of Multi-n and random axes of RPA. triad_tol_mm and
+        triad_sides_mm: the triad check (default sides: the marker set's; pass a user's
+        calibrated ones). triad_hypotheses: PalmP views tried at most. accept_rms_mm: PalmP
+        results whose RMS matching distance exceeds this also try Multi (None: only when no
+        triad is found)."""
         self.markerset = markerset or default_markerset()
         for m in models.values():
             if m.card.n_markers != len(self.markerset) or m.card.markerset != self.markerset.name:
@@ -106,6 +114,8 @@ class Labeler:
         self.rpa_axes = rpa_axes
         self.triad_tol_mm = triad_tol_mm
         self.triad_hypotheses = triad_hypotheses
+        self.triad_sides_mm = tuple(triad_sides_mm or self.markerset.triad_sides_mm)
+        self.accept_rms_mm = accept_rms_mm
         self.rng = np.random.default_rng(seed)
         self.times = StageTimes()
 
@@ -171,14 +181,21 @@ class Labeler:
         self.times.triad_ns += time.perf_counter_ns() - t0
         with_triad = [(c, f) for c, f in zip(clouds, frames) if f is not None]
         self._views([c for c, _ in with_triad], "palmp", [f for _, f in with_triad], "palmp")
+        if self.accept_rms_mm is not None:  # a poor fit: the triad may be occluded or wrong
+            fallback += [c for c, _ in with_triad if self._rms_mm(c) > self.accept_rms_mm]
         self._multi(fallback)
+
+    @staticmethod
+    def _rms_mm(c: _Cloud) -> float:
+        n = int((c.best.labels >= 0).sum()) if c.best is not None else 0
+        return float(np.sqrt(c.best.cost_mm2 / n)) if n else float("inf")
 
     def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
         """Triads worth a PalmP view: combinations of the points nearest to where the PCA view
         predicts the triad markers, then the best geometric match; each must pass the
         side-length check. At most ``triad_hypotheses``, most plausible first.
         """
-        sides = np.asarray(self.markerset.triad_sides_mm)
+        sides = np.asarray(self.triad_sides_mm)
         hyps: list[tuple[int, ...]] = []
         if c.predicted is not None and len(c.points) >= 3:
             d = np.linalg.norm(c.points[None] - c.predicted[list(tri), None], axis=-1)  # (3, n)
@@ -194,7 +211,7 @@ class Labeler:
             for k in np.argsort(fit + 3.0 * err):
                 if err[k] <= self.triad_tol_mm:
                     hyps.append(tuple(int(i) for i in combos[k]))
-        for m in find_triads(c.points, self.markerset.triad_sides_mm, 1, self.triad_tol_mm):
+        for m in find_triads(c.points, self.triad_sides_mm, 1, self.triad_tol_mm):
             if m.indices not in hyps:
                 hyps.append(m.indices)
         return hyps[: self.triad_hypotheses]
