@@ -12,6 +12,7 @@ import importlib
 import logging
 import sys
 
+from . import __version__
 from .errors import HandbridgeError
 
 SUBCOMMANDS: dict[str, tuple[str, str]] = {
@@ -42,6 +43,7 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
     """The top-level parser; only the subcommand named in argv imports its module."""
     parser = argparse.ArgumentParser(prog="handbridge", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    parser.add_argument("--version", action="version", version=f"handbridge {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
