@@ -141,8 +141,8 @@ def run_publisher(
     keys.check_id(source_id, "source id")
     if source_id == keys.WILDCARD:
         raise HandbridgeError("the source id of a publisher cannot be the wildcard '*'")
-    rate = float(rate_hz or source.rate_hz)
-    if not rate > 0:
+    rate = float(source.rate_hz if rate_hz is None else rate_hz)
+    if not (rate > 0 and rate != float("inf")):
         raise HandbridgeError(f"publish rate must be positive, got {rate_hz!r}")
     stop = stop or threading.Event()
     markers = _publisher(session, keys.markers_key(source_id), block)
@@ -279,13 +279,15 @@ def run(args: argparse.Namespace) -> int:
     from .zenoh_config import zenoh_config
 
     try:
+        if args.rate is not None and not 0 < args.rate < float("inf"):
+            raise HandbridgeError(f"publish rate must be positive, got {args.rate}")
         source = _source(args)
         source_id = args.source_id or ("natnet" if args.natnet else "replay")
         conf = zenoh_config(args, role="connect")
     except HandbridgeError as exc:
         print(f"handbridge publish: {exc}", file=sys.stderr)
         return 1
-    rate = None if source.self_paced else (args.rate or source.rate_hz)
+    rate = None if source.self_paced else (source.rate_hz if args.rate is None else args.rate)
     what = f"NatNet {args.natnet}" if args.natnet else " + ".join(args.files)
     print(f"publishing {what} on {keys.markers_key(source_id)}"
           + (f" at {rate:g} Hz" if rate else "") + (" with truth" if args.truth else ""),

@@ -166,6 +166,9 @@ def test_self_paced_source_and_truth_errors(collector: Collector) -> None:
             run_publisher(session, LiveFake(), "live", truth=True)
         with pytest.raises(HandbridgeError, match="source id"):
             run_publisher(session, LiveFake(), "a/b")
+        for bad in (0.0, -5.0, float("nan")):
+            with pytest.raises(HandbridgeError, match="publish rate must be positive"):
+                run_publisher(session, LiveFake(), "live", rate_hz=bad)
     assert stats.frames_sent == 5
     _, f = collector.frames[4]
     assert f.marker_ids.tolist() == [7, 8] and (f.points_mm == 4.0).all()
@@ -193,6 +196,8 @@ def test_command_line_publishes(collector: Collector) -> None:
         (["--natnet", "10.0.0.9", "x.trc"], "either --natnet SERVER or recording files"),
         (["nope.trc"], "nope.trc"),
         (["--mode", "router-ish", "x.trc"], "invalid choice"),
+        (["--rate", "0", str(RIGHT)], "publish rate must be positive, got 0.0"),
+        (["--ghosts", "-1", str(RIGHT)], "must be >= 0"),
     ],
 )
 def test_command_line_errors(argv: list[str], match: str, capsys) -> None:
