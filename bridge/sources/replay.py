@@ -86,6 +86,7 @@ class ReplaySource:
             hands[1] = hands[1] + self._offset(hands[0], hands[1])
         self.n_frames = min(len(h) for h in hands)
         self.hands = [h[: self.n_frames] for h in hands]
+        self._present = [np.isfinite(h).all(axis=2) for h in self.hands]  # (F, M) per hand
 
     @classmethod
     def from_paths(
@@ -134,15 +135,14 @@ class ReplaySource:
             for f in range(self.n_frames):
                 pts, labels, hand = [], [], []
                 for h, frames in enumerate(self.hands):
-                    frame = frames[f]
-                    present = np.isfinite(frame).all(axis=1)
+                    present = self._present[h][f]
                     if p_burst and rng.random() < p_burst:
                         free = np.flatnonzero(present & (hidden[h] == 0))
                         if len(free):
                             lo, hi = cfg.burst_frames
                             hidden[h, rng.choice(free)] = rng.integers(lo, hi + 1)
-                    idx = np.flatnonzero(present & (hidden[h] == 0))
-                    pts.append(frame[idx])
+                    idx = np.flatnonzero(present & (hidden[h] == 0) if p_burst else present)
+                    pts.append(frames[f, idx])
                     labels.append(idx)
                     hand.append(np.full(len(idx), h))
                 hidden[hidden > 0] -= 1
