@@ -5,10 +5,12 @@ right-handed frame) and returns the PoseFrame to publish (metres, same frame). E
 source gets its own hands (a SceneTracker and one IK solver per hand); the labeler is shared.
 
 Per hand and frame the state is: ``tracked`` / ``relabeled`` with the IK pose of this frame;
-``too_few_markers`` (labels fine, IK could not solve) and ``implausible`` (every labeling failed
-the IK check) with the last good pose and, for implausible, no marker marked valid; ``lost``
-with no pose. A cloud of 4 or more points spanning less than ``min_extent_mm`` (points sent in
-metres but labeled millimetres) gives every hand ``lost`` and counts as ``unit_suspect``.
+``too_few_markers`` (labels fine or too few points to label, IK could not solve) and
+``implausible`` (every labeling failed the IK check; the markers are those of the labeling with
+the smallest IK residual) with the last good pose; ``lost`` with no pose (also for a hand whose
+labeling raised a HandbridgeError, counted in ``labeling_errors``). A cloud of 4 or more points
+spanning less than ``min_extent_mm`` (points sent in metres but labeled millimetres) gives
+every hand ``lost`` and counts as ``unit_suspect``.
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from .errors import HandbridgeError
 from .markerset import MarkerSet, default_markerset
 from .settings import BridgeSettings
 from .tracking.hands import HandSplitter
@@ -34,8 +35,8 @@ log = logging.getLogger(__name__)
 class HandIK(Protocol):
     """IK of one hand: the tracker's plausibility check, and the pose of an accepted result."""
 
-    def check(self, markers_mm: np.ndarray) -> tuple[bool, Any]:
-        """Solve markers (M, 3) mm (NaN missing); (plausible, result)."""
+    def check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
+        """Solve markers (M, 3) mm (NaN missing); (plausible, residual mm, result)."""
         ...
 
     def pose(self, result: Any) -> dict[str, Any]:
@@ -127,18 +128,10 @@ class Pipeline:
             hands.reset()
             out = tuple(HandPoseOut.lost(s, n_markers) for s in self.settings.sides)
         else:
-            try:
-                frames = hands.scene.update(pts, raw.tracker_timestamp_ns)
-            except HandbridgeError as exc:  # e.g. a hand cloud the labeler refuses
-                info.labeling_errors += 1
-                log.debug("labeling failed on %s frame %d: %s", raw.source_id,
-                          raw.frame_number, exc)
-                hands.reset()
-                frames = []
-            if frames:
-                out = tuple(self._hand_out(hands, f, info) for f in frames)
-            else:
-                out = tuple(HandPoseOut.lost(s, n_markers) for s in self.settings.sides)
+            errors = hands.scene.errors
+            frames = hands.scene.update(pts, raw.tracker_timestamp_ns)
+            info.labeling_errors = hands.scene.errors - errors
+            out = tuple(self._hand_out(hands, f, info) for f in frames)
         frame = PoseFrame(
             source_id=raw.source_id,
             frame_number=raw.frame_number,
@@ -164,9 +157,8 @@ class Pipeline:
         ik = hands.iks.get(f.side)
         if ik is None:
             pose = _EMPTY_POSE
-        elif state == "implausible":
+        elif state in ("implausible", "too_few_markers"):
             pose = hands.last_pose.get(f.side, _EMPTY_POSE)
-            valid = np.zeros_like(valid)
         else:
             pose = ik.pose(res.check)
             if pose.pop("ok", True):
@@ -195,7 +187,7 @@ class PinocchioIK:
         self._ik = ik
         self.solver = ik.IKSolver(ik.HandModel.build(cal, side=side))
 
-    def check(self, markers_mm: np.ndarray) -> tuple[bool, Any]:
+    def check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
         """Solve; plausible when the solve passes ``bridge.ik.is_plausible``.
 
         Too few markers to solve says nothing against the labels: plausible, and the pose
@@ -203,11 +195,12 @@ class PinocchioIK:
         """
         res = self.solver.solve(markers_mm, warm=True)
         if not res.ok and str(res.reason).startswith("too_few_markers"):
-            return True, res
+            return True, 0.0, res
         ok = bool(self._ik.is_plausible(res))
         if not ok:
             self.solver.reset()  # a wrong labeling must not warm-start the next attempt
-        return ok, res
+        cost = float(res.residual_mm) if res.ok else float("inf")
+        return ok, cost, res
 
     def pose(self, result: Any) -> dict[str, Any]:
         """The HandPoseOut fields of an IKResult."""

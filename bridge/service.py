@@ -2,8 +2,9 @@
 
 Key expressions (``bridge.keys``): subscribes to ``handtrack/v1/markers/<source>`` (``*`` by
 default), publishes ``handtrack/v1/poses/<source_id>`` (priority REAL_TIME, congestion control
-DROP, express), answers ``handtrack/v1/status/<bridge_id>`` with a BridgeStatus (protobuf;
-the reply's attachment holds every counter as JSON), and holds the liveliness token
+DROP unless the ``block`` setting, express), answers ``handtrack/v1/status/<bridge_id>`` with
+a BridgeStatus (protobuf; the reply's attachment holds every counter as JSON), and holds the
+liveliness token
 ``handtrack/v1/alive/bridge/<bridge_id>``.
 
 Threads: Zenoh's callback stamps the receive time, decodes (a malformed payload is counted
@@ -349,7 +350,8 @@ class BridgeService:
             pub = self._session.declare_publisher(
                 poses_key(source),
                 priority=zenoh.Priority.REAL_TIME,
-                congestion_control=zenoh.CongestionControl.DROP,
+                congestion_control=(zenoh.CongestionControl.BLOCK if self.settings.block
+                                    else zenoh.CongestionControl.DROP),
                 express=True,
             )
             self._publishers[source] = pub

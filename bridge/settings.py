@@ -12,6 +12,7 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "calibration": null,            # hand calibration JSON (bridge.ik), null: the default
       "ik": true,                     # solve IK (false: labeled markers only)
       "queue_size": 2,                # frames waiting for the worker; older ones are dropped
+      "block": false,                 # publish poses with congestion control BLOCK, not DROP
       "max_points": 200,              # larger frames are malformed
       "min_extent_mm": 20.0,          # a cloud of >= 4 points spanning less is a unit error
       "reorder_window": 120,          # frame-number step back taken as a publisher restart
@@ -57,6 +58,7 @@ class BridgeSettings:
     calibration: str | None = None
     ik: bool = True
     queue_size: int = 2
+    block: bool = False
     max_points: int = 200
     min_extent_mm: float = 20.0
     reorder_window: int = 120
@@ -93,8 +95,10 @@ class BridgeSettings:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
                 raise ServiceConfigError(f"{name} must be a number >= 0, got {value!r}")
-        if not isinstance(self.ik, bool):
-            raise ServiceConfigError(f"ik must be true or false, got {self.ik!r}")
+        for name in ("ik", "block"):
+            if not isinstance(getattr(self, name), bool):
+                raise ServiceConfigError(f"{name} must be true or false, got "
+                                         f"{getattr(self, name)!r}")
         tracker = dataclasses.replace(
             self.tracker, method=self.method, retry_method=self.retry_method
         )

@@ -84,7 +84,7 @@ def test_a_labeler_error_loses_the_frame_not_the_bridge(demo_frames):
     pipe = Pipeline(BOTH, refuse)
     raw, _ = raw_frames(demo_frames, 1, np.random.default_rng(2))[0]
     pose, info = pipe.process(raw, 0)
-    assert info.labeling_errors == 1 and [h.state for h in pose.hands] == ["lost", "lost"]
+    assert info.labeling_errors == 2 and [h.state for h in pose.hands] == ["lost", "lost"]
 
 
 def test_sources_are_tracked_apart(reference_labeler, demo_frames):

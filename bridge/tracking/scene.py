@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import logging
 from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import HandbridgeError
 from .hands import HandSplitter
 from .tracker import HandTracker, TrackResult
+
+log = logging.getLogger(__name__)
 
 
 class HandFrame(NamedTuple):
@@ -32,6 +36,8 @@ class SceneTracker:
                 f"{sorted(trackers)}"
             )
         self.splitter, self.trackers = splitter, trackers
+        self.errors = 0
+        """Hand-frames whose labeling raised a HandbridgeError (the hand is lost that frame)."""
 
     @property
     def sides(self) -> tuple[str, ...]:
@@ -68,6 +74,15 @@ class SceneTracker:
         for side in self.sides:
             cluster = clusters.get(side)
             idx = cluster.indices if cluster is not None else np.empty(0, dtype=np.int64)
-            result = self.trackers[side].update(points_mm[idx], t_ns)
+            tracker = self.trackers[side]
+            try:
+                result = tracker.update(points_mm[idx], t_ns)
+            except HandbridgeError as exc:  # e.g. a hand cloud the labeler refuses
+                log.debug("%s hand: %s", side, exc)
+                self.errors += 1
+                tracker.reset()
+                result = TrackResult(np.full(len(idx), -1, dtype=np.int64),
+                                     np.full((tracker.n_labels, 3), np.nan), "lost", "tracking",
+                                     0, 0, None)
             frames.append(HandFrame(side, idx, result))
         return frames

@@ -44,8 +44,10 @@ class LabelFn(Protocol):
     ) -> LabelingLike: ...
 
 
-CheckFn = Callable[[np.ndarray], tuple[bool, Any]]
-"""Plausibility check: labeled markers (M, 3) mm, NaN missing -> (plausible, payload)."""
+CheckFn = Callable[[np.ndarray], tuple[bool, float, Any]]
+"""Plausibility check: labeled markers (M, 3) mm, NaN missing -> (plausible, cost, payload).
+
+cost ranks labelings that all fail (e.g. the IK residual, mm): the cheapest is returned."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,8 @@ class TrackerConfig:
     by more than this mean squared z-score (z = deviation / spread) is released to the CNN.
     ghost_gate_mm / ghost_recheck_frames: a point the CNN left unlabeled is not asked about
     again while it stays within the gate of where it was, for that many frames at most.
+    min_points: a hand with fewer points that cannot be tracked is "too_few_markers" (the
+    CNN is not asked).
     """
 
     gate_mm: float = 35.0
@@ -81,6 +85,7 @@ class TrackerConfig:
     suspect_z2: float = 9.0
     ghost_gate_mm: float = 8.0
     ghost_recheck_frames: int = 30
+    min_points: int = 4
 
     def __post_init__(self) -> None:
         for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
@@ -89,7 +94,8 @@ class TrackerConfig:
         for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        for name in ("min_tracked", "shape_min_frames", "shape_horizon", "ghost_recheck_frames"):
+        for name in ("min_tracked", "shape_min_frames", "shape_horizon", "ghost_recheck_frames",
+                     "min_points"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise TrackerConfigError(f"{name} must be an integer >= 1, got {value!r}")
@@ -107,7 +113,8 @@ class TrackResult(NamedTuple):
     labels: (N,) int marker index per input point, -1 unlabeled. markers_mm: (M, 3) mm in
     marker-set order, NaN where not labeled. state: "tracked" (all labels carried),
     "relabeled" (some or all from the CNN), "implausible" (every labeling failed the check;
-    labels are the last attempt's), "lost" (no points). method: "tracking" or the CNN method
+    labels are the cheapest attempt's), "too_few_markers" (too few points to label), "lost"
+    (no points). method: "tracking" or the CNN method
     of the new labels. relabeled: points labeled by the CNN this frame. cnn_calls: labeler
     calls this frame. check: the payload of the check on the returned labels (None if none ran).
     """
@@ -241,11 +248,17 @@ class HandTracker:
         calls = 0
         labels: np.ndarray | None = None
         gap = self._t_ns is None or abs(t_ns - self._t_ns) * 1e-9 > cfg.max_gap_s
-        if not gap and self.is_tracking:
+        tracking = not gap and self.is_tracking
+        if n < cfg.min_points and not tracking:
+            self.reset()
+            return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
+                               "too_few_markers", "tracking", 0, 0, None)
+        best: tuple[float, np.ndarray, str, Any] | None = None
+        if tracking:
             carried, ghost = self._carry(pts, t_ns)
             if int((carried >= 0).sum()) >= cfg.min_tracked:
                 pending = (carried < 0) & ~ghost
-                if pending.any():
+                if pending.any() and n >= cfg.min_points:
                     res = self.label_fn(pts, method=cfg.method, side=self.side, known=carried)
                     calls += 1
                     labels, method = _as_labels(res.labels, n), res.method
@@ -255,21 +268,26 @@ class HandTracker:
                         method = "tracking"
                 else:
                     labels, method, relabeled, state = carried, "tracking", 0, "tracked"
-                ok, payload = self._check(labels, pts)
+                ok, cost, payload = self._check(labels, pts)
                 if ok:
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
-        for method in dict.fromkeys((cfg.method, cfg.retry_method)):
-            res = self.label_fn(pts, method=method, side=self.side, known=None)
-            calls += 1
-            labels = _as_labels(res.labels, n)
-            ok, payload = self._check(labels, pts)
-            if ok:
-                relabeled = int((labels >= 0).sum())
-                return self._accept(pts, t_ns, labels, "relabeled", res.method, relabeled, calls,
-                                    payload)
-        assert labels is not None
+                best = (cost, labels, method, payload)
+        if n >= cfg.min_points:
+            for method in dict.fromkeys((cfg.method, cfg.retry_method)):
+                res = self.label_fn(pts, method=method, side=self.side, known=None)
+                calls += 1
+                labels = _as_labels(res.labels, n)
+                ok, cost, payload = self._check(labels, pts)
+                if ok:
+                    relabeled = int((labels >= 0).sum())
+                    return self._accept(pts, t_ns, labels, "relabeled", res.method, relabeled,
+                                        calls, payload)
+                if best is None or cost < best[0]:
+                    best = (cost, labels, res.method, payload)
+        assert best is not None
+        _, labels, method, payload = best
         self.reset()
-        return TrackResult(labels, self._markers(labels, pts), "implausible", res.method,
+        return TrackResult(labels, self._markers(labels, pts), "implausible", method,
                            int((labels >= 0).sum()), calls, payload)
 
     # -- internals ----------------------------------------------------------------------------
@@ -279,9 +297,9 @@ class HandTracker:
         out[labels[keep]] = pts[keep]
         return out
 
-    def _check(self, labels: np.ndarray, pts: np.ndarray) -> tuple[bool, Any]:
+    def _check(self, labels: np.ndarray, pts: np.ndarray) -> tuple[bool, float, Any]:
         if self.check is None:
-            return True, None
+            return True, 0.0, None
         return self.check(self._markers(labels, pts))
 
     def _carry(self, pts: np.ndarray, t_ns: int) -> tuple[np.ndarray, np.ndarray]:

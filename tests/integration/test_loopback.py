@@ -26,7 +26,9 @@ from bridge.zenoh_config import loopback_config
 from tests.conftest import demo_path
 
 pytestmark = pytest.mark.zenoh
-BOTH = BridgeSettings(sides=("left", "right"), ik=False, bridge_id="t1")
+# a long queue and BLOCK: a loaded machine must not drop frames in tests that count them exactly
+BOTH = BridgeSettings(sides=("left", "right"), ik=False, bridge_id="t1", queue_size=16,
+                      block=True)
 
 
 def wait_until(cond, timeout=5.0):
@@ -74,7 +76,8 @@ def send(pub, demo_frames, numbers, source="t", t_step=8_333_333):
 
 
 def markers_pub(session, source="t"):
-    pub = session.declare_publisher(markers_key(source))
+    pub = session.declare_publisher(markers_key(source),
+                                    congestion_control=zenoh.CongestionControl.BLOCK)
     assert wait_until(lambda: pub.matching_status.matching)
     return pub
 
@@ -84,11 +87,14 @@ def test_publisher_to_bridge_to_subscriber_labels_right(client, bridge):
                                      ReplayConfig(occlusion_bursts=True, seed=3))
     monitor = PoseMonitor(client, "replay")
     time.sleep(0.2)
-    stats = run_publisher(client, source, "replay", 240.0, truth=True, wait_for_subscriber_s=2.0)
+    stats = run_publisher(client, source, "replay", 240.0, truth=True, wait_for_subscriber_s=2.0,
+                          block=True)
     assert stats.frames_sent == 300
     # a shared 2-core machine may stall the bridge: it then drops stale frames (counted)
-    assert wait_until(lambda: monitor.summary().frames_received + bridge.counters.skipped >= 300)
+    done = wait_until(lambda: monitor.summary().frames_received + bridge.counters.skipped >= 300,
+                      timeout=15.0)
     s = monitor.summary()
+    assert done, (s, bridge.counters)
     assert s.frames_scored >= 250
     assert s.frame_label_accuracy >= 0.99
     assert s.e2e_ms_p50 < 50.0  # generous: a shared 2-core machine; bench measures it properly
@@ -152,9 +158,9 @@ def test_a_restarted_publisher_is_a_new_stream(client, bridge, demo_frames):
     time.sleep(BOTH.restart_gap_s + 0.2)  # the publisher vanished mid-stream
     pub = markers_pub(client)
     send(pub, demo_frames, range(0, 20))
-    assert wait_until(lambda: bridge.counters.restarts == 1 and len(poses.frames) >= 215)
-    assert bridge.counters.out_of_order == 0
-    assert poses.frames[-1].frame_number == 19
+    assert wait_until(lambda: len(poses.frames) == 220)
+    assert bridge.counters.restarts == 1 and bridge.counters.out_of_order == 0
+    assert [p.frame_number for p in poses.frames[200:]] == list(range(20))
 
 
 def test_a_restarted_bridge_serves_the_same_subscriber(endpoint, reference_labeler, demo_frames):

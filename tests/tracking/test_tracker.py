@@ -129,7 +129,7 @@ def test_timestamps_going_backwards_predict_the_last_positions(truth_labeler, de
 def test_failed_check_relabels_then_retries_with_multi(truth_labeler, demo_frames):
     verdicts = iter([True] * 5 + [False, False, True])
     tracker = HandTracker(truth_labeler.label, "right", 19,
-                          check=lambda markers: (next(verdicts), "ik"))
+                          check=lambda markers: (next(verdicts), 1.0, "ik"))
     rng = np.random.default_rng(7)
     _, results = run(tracker, truth_labeler, demo_frames["right"][:6], rng)
     # frame 5: tracking rejected, palmp from scratch rejected, multi accepted
@@ -140,7 +140,7 @@ def test_failed_check_relabels_then_retries_with_multi(truth_labeler, demo_frame
 
 
 def test_every_labeling_implausible_resets_the_track(truth_labeler, demo_frames):
-    tracker = HandTracker(truth_labeler.label, "right", 19, check=lambda m: (False, None))
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=lambda m: (False, 1.0, None))
     _, results = run(tracker, truth_labeler, demo_frames["right"][:2],
                      np.random.default_rng(8))
     assert [r.state for r in results] == ["implausible", "implausible"]
@@ -175,3 +175,25 @@ def test_bad_side_and_bad_points_are_rejected(truth_labeler):
     tracker = HandTracker(truth_labeler.label, "left", 19)
     with pytest.raises(ValueError, match=r"\(4, 2\)"):
         tracker.update(np.zeros((4, 2)), 0)
+
+
+def test_all_labelings_implausible_returns_the_cheapest(truth_labeler, demo_frames):
+    costs = iter([5.0, 9.0])
+
+    def wrong(labels, method):
+        return labels if method == "palmp" else np.roll(labels, 1)
+
+    truth_labeler.wrong = wrong
+    tracker = HandTracker(truth_labeler.label, "right", 19,
+                          check=lambda m: (False, next(costs), None))
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(10))
+    assert results[0].state == "implausible" and results[0].method == "palmp"
+    assert np.array_equal(results[0].labels, truth_labeler.truth)  # palmp's, the cheaper
+
+
+def test_too_few_points_are_not_sent_to_the_labeler(truth_labeler, demo_frames):
+    frame = demo_frames["right"][0].copy()
+    frame[3:] = np.nan
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    _, results = run(tracker, truth_labeler, frame[None], np.random.default_rng(11))
+    assert results[0].state == "too_few_markers" and truth_labeler.calls == []
