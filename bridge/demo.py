@@ -1,7 +1,8 @@
 """``handbridge demo [--seconds N]``: publisher, bridge and a live view on loopback, one process.
 
 Replays the shipped two-hand recording (han2018 User 4, 120 Hz, looped, with occlusion bursts)
-through a bridge on a free 127.0.0.1 port with the shipped models, and shows a terminal view
+through a bridge on a free 127.0.0.1 port with the shipped models and that user's IK
+calibration, and shows a terminal view
 twice a second: rate, end-to-end and bridge latency, labeling accuracy against the replayed
 ground truth, and each hand's state. ``--seconds N`` ends it after N seconds with a summary
 (default 20; 0 runs until Ctrl-C). Nothing else needs to run, nothing leaves the machine.
@@ -27,6 +28,11 @@ from .sources import ReplayConfig, ReplaySource
 from .zenoh_config import free_tcp_port, loopback_config
 
 SOURCE_ID = "demo"
+
+
+def demo_calibration() -> Path:
+    """The shipped IK calibration of han2018 User 4 (the demo's user; see bridge/data)."""
+    return Path(str(resources.files("bridge").joinpath("data/han2018_user4_ik_calibration.json")))
 
 
 def demo_recordings() -> list[Path]:
@@ -55,7 +61,8 @@ def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
              out=sys.stdout) -> MonitorSummary:
     """Run the demo for `seconds` (0: until Ctrl-C); returns the final summary."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    settings = BridgeSettings(bridge_id="demo", sides=("left", "right"), models_dir=models_dir)
+    settings = BridgeSettings(bridge_id="demo", sides=("left", "right"), models_dir=models_dir,
+                              calibration=str(demo_calibration()))
     service: BridgeService = build_service(settings, loopback_config(listen=[endpoint]))
     source = ReplaySource.from_paths(demo_recordings(),
                                      ReplayConfig(loop=True, occlusion_bursts=True))

@@ -7,9 +7,10 @@
 
 The bridge (``handbridge serve``) and the publisher (``handbridge publish --truth``) run as
 subprocesses on a free 127.0.0.1 port; this process is the subscriber (``PoseMonitor``). The
-replay runs S seconds at HZ, then the rate is doubled for 2 s runs until frames are dropped
-(up to 3840 Hz): the last rate without a drop is ``max_rate_hz_no_drops`` (0 when the main run
-dropped frames already). Default data: the shipped demo recording (han2018 User 4).
+replay runs S seconds at HZ (looped, with truth), then the rate is doubled for 2 s runs until
+frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_hz_no_drops``
+(0 when the main run dropped frames already). Default data: the shipped demo recording
+(han2018 User 4) with the shipped User 4 IK calibration; other data gets the population one.
 
 JSON keys: ``frames_sent`` (marker frames seen on the wire), ``frames_received`` (pose frames),
 ``dropped`` (sent - received), ``frame_label_accuracy`` (fraction of scored frames in which
@@ -45,6 +46,11 @@ SOURCE_ID = "bench"
 BRIDGE_ID = "bench"
 MAX_SWEEP_HZ = 3840.0
 SWEEP_SECONDS = 2.0
+
+
+def demo_calibration() -> Path:
+    """The shipped IK calibration of han2018 User 4."""
+    return Path(str(resources.files("bridge").joinpath("data/han2018_user4_ik_calibration.json")))
 
 
 def default_data(hands: int) -> list[Path]:
@@ -107,12 +113,15 @@ def publish(endpoint: str, data: list[Path], rate: float, seconds: float, bursts
 
 
 def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts: bool,
-              sweep: bool = True, progress: Any = print) -> dict[str, Any]:
+              sweep: bool = True, progress: Any = print,
+              calibration: Path | None = None) -> dict[str, Any]:
     """The whole benchmark; returns the JSON report as a dict."""
     port = free_tcp_port()
     endpoint = f"tcp/127.0.0.1:{port}"
+    cal = ["--calibration", str(calibration)] if calibration else []
     bridge = subprocess.Popen(
-        _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands)),
+        _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
+             *cal),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )
     try:
@@ -165,6 +174,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "seconds": seconds,
         "occlusion_bursts": bursts,
         "data": [str(p) for p in data],
+        "calibration": str(calibration) if calibration else "default",
         "bridge_counters": counters,
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
                     "cpus": os.cpu_count(), "python": platform.python_version()},
@@ -186,6 +196,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """``handbridge bench``: prints the report (and writes --json)."""
     data = [Path(p) for p in args.data] if args.data else default_data(args.hands)
+    calibration = None if args.data else demo_calibration()
     if len(data) != args.hands:
         print(f"handbridge bench: --hands {args.hands} needs {args.hands} recording(s), "
               f"got {len(data)}", file=sys.stderr)
@@ -194,7 +205,8 @@ def run(args: argparse.Namespace) -> int:
         print("handbridge bench: --rate and --seconds must be positive", file=sys.stderr)
         return 2
     try:
-        report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts)
+        report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts,
+                           calibration=calibration)
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         print(f"handbridge bench: {exc}", file=sys.stderr)
         return 1
