@@ -16,7 +16,18 @@ Public API::
 their label and only the others are assigned, among the labels not in use.
 """
 
-from .labeler import METHODS, Labeler, LabelResult
-from .triad import TriadMatch, find_triad, find_triads
+from importlib import import_module
+from typing import Any
 
-__all__ = ["METHODS", "LabelResult", "Labeler", "TriadMatch", "find_triad", "find_triads"]
+_EXPORTS = {
+    "METHODS": "labeler", "LabelResult": "labeler", "Labeler": "labeler",
+    "TriadMatch": "triad", "find_triad": "triad", "find_triads": "triad",
+}
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    """Import lazily, so that bridge.labeling.corruption does not load ONNX Runtime."""
+    if name in _EXPORTS:
+        return getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
