@@ -101,11 +101,12 @@ class _Markers:
         self._sub.undeclare()
 
 
-def publish(endpoint: str, data: list[Path], rate: float, seconds: float, bursts: bool,
+def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float, bursts: bool,
             seed: int = 0) -> int:
-    """Run ``handbridge publish`` to the end; its exit code."""
+    """Run ``handbridge publish`` to the end, connected to every endpoint; its exit code."""
     frames = max(1, int(round(rate * seconds)))
-    cmd = _cli("publish", "--connect", endpoint, "--source-id", SOURCE_ID, "--rate", f"{rate:g}",
+    connect = [a for e in endpoints for a in ("--connect", e)]
+    cmd = _cli("publish", *connect, "--source-id", SOURCE_ID, "--rate", f"{rate:g}",
                "--truth", "--loop", "--frames", str(frames), "--seed", str(seed),
                *(["--occlusion-bursts"] if bursts else []), *map(str, data))
     return subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -116,8 +117,9 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
               sweep: bool = True, progress: Any = print,
               calibration: Path | None = None) -> dict[str, Any]:
     """The whole benchmark; returns the JSON report as a dict."""
-    port = free_tcp_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    # peers do not forward to each other: the publisher connects to the bridge and to us
+    mine = f"tcp/127.0.0.1:{free_tcp_port()}"
     cal = ["--calibration", str(calibration)] if calibration else []
     bridge = subprocess.Popen(
         _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
@@ -125,13 +127,13 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )
     try:
-        with zenoh.open(loopback_config(connect=[endpoint])) as session:
+        with zenoh.open(loopback_config(listen=[mine], connect=[endpoint])) as session:
             wait_for_bridge(session, BRIDGE_ID, 120.0, bridge)
             monitor, markers = PoseMonitor(session, SOURCE_ID), _Markers(session)
             time.sleep(0.3)
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
-            publish(endpoint, data, rate, seconds, bursts)
+            publish([endpoint, mine], data, rate, seconds, bursts)
             time.sleep(0.5)
             main = monitor.summary()
             sent = markers.n
@@ -143,7 +145,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
                 monitor.reset()
                 markers.n = 0
                 time.sleep(SWEEP_SECONDS / 4)  # a silence: the bridge takes it as a restart
-                publish(endpoint, data, r, SWEEP_SECONDS, bursts, seed=1)
+                publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1)
                 time.sleep(0.3)
                 got = monitor.summary().frames_received
                 sweep_log.append({"rate_hz": r, "sent": markers.n, "received": got})
