@@ -8,7 +8,9 @@ markers, mm) says the swapped labeling fits better. Points left unmatched (marke
 reappear or are new) go to the labeler with the carried labels as ``known``; a hand with too
 few carried labels, a long time gap, or a labeling that fails the plausibility check is
 labeled from scratch, first with the configured method and then with the retry method
-("multi"). Positions are millimetres in the tracker's right-handed frame; times nanoseconds.
+("multi"). A from-scratch labeling identical to the rejected tracked one is accepted: two
+independent labelings agreeing outvote the check. Positions are millimetres in the tracker's
+right-handed frame; times nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -254,6 +256,7 @@ class HandTracker:
             return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
                                "too_few_markers", "tracking", 0, 0, None)
         best: tuple[float, np.ndarray, str, Any] | None = None
+        carried_try: tuple[np.ndarray, str, str, int, Any] | None = None
         if tracking:
             carried, ghost = self._carry(pts, t_ns)
             if int((carried >= 0).sum()) >= cfg.min_tracked:
@@ -272,11 +275,18 @@ class HandTracker:
                 if ok:
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
                 best = (cost, labels, method, payload)
+                carried_try = (labels, state, method, relabeled, payload)
         if n >= cfg.min_points:
             for method in dict.fromkeys((cfg.method, cfg.retry_method)):
                 res = self.label_fn(pts, method=method, side=self.side, known=None)
                 calls += 1
                 labels = _as_labels(res.labels, n)
+                if carried_try is not None and np.array_equal(labels, carried_try[0]):
+                    # the CNN from scratch agrees with tracking: two independent labelings
+                    # outvote the check (a hand the calibration fits badly, not a swap)
+                    c_labels, c_state, c_method, c_relabeled, c_payload = carried_try
+                    return self._accept(pts, t_ns, c_labels, c_state, c_method, c_relabeled,
+                                        calls, c_payload)
                 ok, cost, payload = self._check(labels, pts)
                 if ok:
                     relabeled = int((labels >= 0).sum())

@@ -131,12 +131,15 @@ def test_failed_check_relabels_then_retries_with_multi(truth_labeler, demo_frame
     tracker = HandTracker(truth_labeler.label, "right", 19,
                           check=lambda markers: (next(verdicts), 1.0, "ik"))
     rng = np.random.default_rng(7)
-    _, results = run(tracker, truth_labeler, demo_frames["right"][:6], rng)
-    # frame 5: tracking rejected, palmp from scratch rejected, multi accepted
+    run(tracker, truth_labeler, demo_frames["right"][:5], rng)
+    # frame 5: tracking rejected, palmp from scratch (wrong here) rejected, multi accepted
+    truth_labeler.wrong = lambda labels, method: np.roll(labels, 1) if method == "multi" else \
+        labels[::-1].copy()
+    _, results = run(tracker, truth_labeler, demo_frames["right"][5:6], rng, t0=5 * DT_NS)
     assert [(m, k is None) for m, _, k in truth_labeler.calls[-2:]] == [
         ("palmp", True), ("multi", True)]
-    assert results[5].state == "relabeled" and results[5].method == "multi"
-    assert results[5].check == "ik" and results[5].cnn_calls == 2
+    assert results[0].state == "relabeled" and results[0].method == "multi"
+    assert results[0].check == "ik" and results[0].cnn_calls == 2
 
 
 def test_every_labeling_implausible_resets_the_track(truth_labeler, demo_frames):
@@ -197,3 +200,12 @@ def test_too_few_points_are_not_sent_to_the_labeler(truth_labeler, demo_frames):
     tracker = HandTracker(truth_labeler.label, "right", 19)
     _, results = run(tracker, truth_labeler, frame[None], np.random.default_rng(11))
     assert results[0].state == "too_few_markers" and truth_labeler.calls == []
+
+
+def test_cnn_agreeing_with_tracking_outvotes_a_failed_check(truth_labeler, demo_frames):
+    verdicts = iter([True] * 5 + [False] * 3)
+    tracker = HandTracker(truth_labeler.label, "right", 19,
+                          check=lambda m: (next(verdicts), 1.0, None))
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:6], np.random.default_rng(12))
+    assert results[5].state == "tracked" and results[5].cnn_calls == 1
+    assert tracker.is_tracking  # the track is kept
