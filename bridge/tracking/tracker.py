@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -28,6 +29,8 @@ from scipy.optimize import linear_sum_assignment
 from ..errors import TrackerConfigError
 
 SIDES = ("left", "right")
+SHAPE_REFRESH = 8
+"""Frames between recomputations of the shape weights used by the swap search."""
 _BIG = 1e12
 
 
@@ -83,7 +86,7 @@ class TrackerConfig:
     swap_margin_mm2: float = 600.0
     shape_min_frames: int = 5
     shape_std_range_mm: tuple[float, float] = (2.0, 6.0)
-    shape_horizon: int = 240
+    shape_horizon: int = 60
     suspect_z2: float = 9.0
     ghost_gate_mm: float = 8.0
     ghost_recheck_frames: int = 30
@@ -200,6 +203,8 @@ class HandTracker:
         self._t_ns: int | None = None
         self._ghosts = np.empty((0, 3))
         self._ghost_age = 0
+        self._snapshot: np.ndarray | None = None
+        self._frames_since_snapshot = 0
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -301,6 +306,14 @@ class HandTracker:
                            int((labels >= 0).sum()), calls, payload)
 
     # -- internals ----------------------------------------------------------------------------
+    def _shape_snapshot(self) -> tuple[np.ndarray, np.ndarray]:
+        """Shape weights (every SHAPE_REFRESH frames: spreads drift slowly), current means."""
+        if self._snapshot is None or self._frames_since_snapshot >= SHAPE_REFRESH:
+            cfg = self.config
+            self._snapshot = self._shape.weights(cfg.shape_min_frames, cfg.shape_std_range_mm)
+            self._frames_since_snapshot = 0
+        return self._snapshot, self._shape.mean
+
     def _markers(self, labels: np.ndarray, pts: np.ndarray) -> np.ndarray:
         out = np.full((self.n_labels, 3), np.nan)
         keep = labels >= 0
@@ -324,14 +337,15 @@ class HandTracker:
         keep = gated[r, c] < _BIG
         r, c = r[keep], c[keep]
         if len(r) >= 2:
-            w = self._shape.weights(cfg.shape_min_frames, cfg.shape_std_range_mm)
+            w_all, mu_all = self._shape_snapshot()
             labs = rows[r]
-            w, mu = w[np.ix_(labs, labs)], self._shape.mean[np.ix_(labs, labs)]
+            w, mu = w_all[labs][:, labs], mu_all[labs][:, labs]
             if w.any():
+                d = _pairwise(pts[c])
                 if cfg.shape_weight_mm2 > 0:
-                    c = self._swap_search(w, mu, c, cost[r], pts, gate2)
+                    c, d = self._swap_search(w, mu, c, d, cost[r], gate2)
                 if cfg.suspect_z2 > 0:
-                    sure = _shape_z2(w, mu, pts[c]) <= cfg.suspect_z2
+                    sure = _shape_z2(w, mu, d) <= cfg.suspect_z2
                     r, c = r[sure], c[sure]
         carried = np.full(len(pts), -1, dtype=np.int64)
         carried[c] = rows[r]
@@ -344,41 +358,43 @@ class HandTracker:
         return carried, ghost
 
     def _swap_search(
-        self, w: np.ndarray, mu: np.ndarray, cols: np.ndarray, cost_rows: np.ndarray,
-        pts: np.ndarray, gate2: float,
-    ) -> np.ndarray:
+        self, w: np.ndarray, mu: np.ndarray, cols: np.ndarray, d: np.ndarray,
+        cost_rows: np.ndarray, gate2: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Improve an assignment (label a -> point cols[a]) by swapping pairs of labels.
 
-        w, mu: (K, K) shape weights (1/mm^2) and mean distances (mm) between the K labels.
-        cost_rows: (K, N) squared distances of each label's prediction to every point.
-        Greedy: apply the best improving swap, up to three times.
+        w, mu: (K, K) shape weights (1/mm^2) and mean distances (mm) between the K labels;
+        d: (K, K) distances (mm) between their points. cost_rows: (K, N) squared distances of
+        each label's prediction to every point. Greedy: apply the best improving swap, up to
+        three times. Returns the new cols and d.
         """
         cfg = self.config
         cols = cols.copy()
         k = len(cols)
-        idx = np.arange(k)
         for _ in range(3):
             pc = cost_rows[:, cols]  # pc[a, b]: label a to the point of label b
-            diag = pc[idx, idx]
+            diag = np.diagonal(pc)
             d_pred = pc + pc.T - diag[:, None] - diag[None, :]
-            cand = (d_pred < cfg.swap_margin_mm2) & (pc <= gate2) & (pc.T <= gate2)
-            np.fill_diagonal(cand, False)
-            if not cand.any():
+            ok = (d_pred < cfg.swap_margin_mm2) & (pc <= gate2) & (pc.T <= gate2)
+            ii, jj = np.nonzero(ok & _upper(k))
+            if len(ii) == 0:
                 break
-            d = _pairwise(pts[cols])
             err = w * (d - mu) ** 2  # (K, K) current shape errors
             row_err = err.sum(axis=1)
-            # a[i, j] = sum_k w[i, k] (d[j, k] - mu[i, k])^2: label i moved to j's point
-            a = np.einsum("ik,ijk->ij", w, (d[None, :, :] - mu[:, None, :]) ** 2)
-            wm2 = w * mu * mu  # the k = j term of a[i, j] (d[j, j] = 0), not a real pair
-            d_shape = (a - wm2) + (a - wm2).T - (row_err[:, None] - err) - (row_err[None, :] - err)
-            total = np.where(cand, d_pred + cfg.shape_weight_mm2 * d_shape, np.inf)
+            # label i moved to j's point: sum_k w[i, k] (d[j, k] - mu[i, k])^2, k not i, j
+            moved_i = (w[ii] * (d[jj] - mu[ii]) ** 2).sum(axis=1) - w[ii, jj] * mu[ii, jj] ** 2
+            moved_j = (w[jj] * (d[ii] - mu[jj]) ** 2).sum(axis=1) - w[jj, ii] * mu[jj, ii] ** 2
+            d_shape = moved_i + moved_j - (row_err[ii] - err[ii, jj]) - (row_err[jj] - err[jj, ii])
+            total = d_pred[ii, jj] + cfg.shape_weight_mm2 * d_shape
             best = int(np.argmin(total))
-            i, j = divmod(best, k)
-            if not total[i, j] < 0:
+            if not total[best] < 0:
                 break
+            i, j = int(ii[best]), int(jj[best])
             cols[i], cols[j] = cols[j], cols[i]
-        return cols
+            perm = np.arange(k)
+            perm[i], perm[j] = j, i
+            d = d[perm][:, perm]
+        return cols, d
 
     def _accept(
         self, pts: np.ndarray, t_ns: int, labels: np.ndarray, state: str, method: str,
@@ -395,6 +411,7 @@ class HandTracker:
         self._last_seen[seen] = markers[seen]
         self._t_ns = t_ns
         self._shape.update(markers)
+        self._frames_since_snapshot += 1
         unlabeled = labels < 0
         if calls:  # the CNN looked at every unlabeled point this frame
             self._ghosts, self._ghost_age = pts[unlabeled], 0
@@ -403,9 +420,15 @@ class HandTracker:
         return TrackResult(labels, markers, state, method, relabeled, calls, payload)
 
 
-def _shape_z2(w: np.ndarray, mu: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """(K,) mean squared z-score of each label's distances to the others (0: no stable pair)."""
-    z2 = (w * (_pairwise(p) - mu) ** 2).sum(axis=1)
+@cache
+def _upper(k: int) -> np.ndarray:
+    """(k, k) bool, True above the diagonal."""
+    return np.triu(np.ones((k, k), dtype=bool), 1)
+
+
+def _shape_z2(w: np.ndarray, mu: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(K,) mean squared z-score of each label's distances d (mm) to the others (0: none)."""
+    z2 = (w * (d - mu) ** 2).sum(axis=1)
     n = (w > 0).sum(axis=1)
     return np.where(n > 0, z2 / np.maximum(n, 1), 0.0)
 
