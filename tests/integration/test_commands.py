@@ -1,0 +1,104 @@
+"""The commands as a user runs them: ``handbridge serve`` (signals, settings), ``demo``, ``bench``.
+
+Tests that load the shipped ONNX models are skipped when models/ has none (a checkout before
+the models are exported); CI has them.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import zenoh
+
+from bridge.evaluation.pipeline_bench import (
+    default_data,
+    demo_calibration,
+    run_bench,
+    wait_for_bridge,
+)
+from bridge.labeling.model import DEFAULT_MODELS
+from bridge.zenoh_config import loopback_config
+
+pytestmark = pytest.mark.zenoh
+needs_models = pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(),
+                                  reason="no exported models in models/")
+
+
+def cli(*args):
+    return [sys.executable, "-m", "bridge.cli", *args]
+
+
+@needs_models
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_serve_shuts_down_cleanly_on_a_signal(free_port, sig):
+    endpoint = f"tcp/127.0.0.1:{free_port}"
+    proc = subprocess.Popen(cli("serve", "--listen", endpoint, "--bridge-id", "sig", "--no-ik"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        with zenoh.open(loopback_config(connect=[endpoint])) as session:
+            wait_for_bridge(session, "sig", 60.0, proc)
+            proc.send_signal(sig)
+            _, err = proc.communicate(timeout=20)
+            assert proc.returncode == 0, err
+            assert "bridge stopped" in err
+            time.sleep(0.5)
+            gone = [r for r in session.liveliness().get("handtrack/v1/alive/bridge/sig",
+                                                        timeout=1.0) if r.ok is not None]
+            assert gone == []  # the liveliness token went with it
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def test_serve_rejects_bad_settings_before_loading_anything(tmp_path):
+    bad = tmp_path / "bridge.json"
+    bad.write_text(json.dumps({"queue_sise": 2}))
+    proc = subprocess.run(cli("serve", "--settings", str(bad)), capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2 and "queue_sise" in proc.stderr
+
+
+@needs_models
+@pytest.mark.slow
+def test_demo_runs_from_the_shipped_files_and_prints_a_summary():
+    proc = subprocess.run(cli("demo", "--seconds", "5"), capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert "summary" in out and "labels right" in out and "end to end" in out
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("labels right"))
+    assert "-" not in line.split()[2:3], out
+    right, scored = (int(x) for x in line.split()[2:5:2])
+    assert scored > 100 and right / scored > 0.9
+
+
+@needs_models
+@pytest.mark.slow
+def test_bench_reports_the_documented_keys(tmp_path):
+    report = run_bench(default_data(2), rate=120.0, hands=2, seconds=2.0, bursts=True,
+                       sweep=False, progress=lambda *_: None, calibration=demo_calibration())
+    for key in ("frames_sent", "frames_received", "dropped", "frame_label_accuracy",
+                "e2e_ms_p50", "e2e_ms_p99", "bridge_ms_p50_tracking", "bridge_ms_p50_relabel",
+                "max_rate_hz_no_drops"):
+        assert key in report, key
+    assert report["frames_sent"] >= 200
+    assert report["dropped"] == report["frames_sent"] - report["frames_received"]
+    assert report["frame_label_accuracy"] > 0.9
+    assert 0 < report["e2e_ms_p50"] <= report["e2e_ms_p99"]
+
+
+def test_bench_takes_exactly_the_documented_flags():
+    from bridge.cli import build_parser
+
+    argv = ["bench", "--data", "a.trc", "b.trc", "--rate", "240", "--hands", "2", "--seconds",
+            "3", "--occlusion-bursts", "--json", "out.json"]
+    args = build_parser(argv).parse_args(argv)
+    assert (args.data, args.rate, args.hands, args.seconds, args.occlusion_bursts, args.json) == (
+        ["a.trc", "b.trc"], 240.0, 2, 3.0, True, "out.json")
+    with pytest.raises(SystemExit):
+        build_parser(["bench", "--hands", "3"]).parse_args(["bench", "--hands", "3"])
