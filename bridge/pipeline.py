@@ -70,7 +70,8 @@ class _SourceHands:
         self.iks = {s: ik_factory(s) for s in settings.sides} if ik_factory else {}
         trackers = {
             s: HandTracker(label_fn, s, len(markerset), settings.tracker,
-                           check=self.iks[s].check if s in self.iks else None)
+                           check=self.iks[s].check if s in self.iks else None,
+                           marker_errors=getattr(self.iks.get(s), "marker_errors", None))
             for s in settings.sides
         }
         self.scene = SceneTracker(HandSplitter(settings.split), trackers)
@@ -186,21 +187,33 @@ class PinocchioIK:
         cal = calibration if calibration is not None else ik.Calibration.default()
         self._ik = ik
         self.solver = ik.IKSolver(ik.HandModel.build(cal, side=side))
+        self._warm = False
 
     def check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
         """Solve; plausible when the solve passes ``bridge.ik.is_plausible``.
 
         Too few markers to solve says nothing against the labels: plausible, and the pose
-        keeps the last good one (state ``too_few_markers``).
+        keeps the last good one (state ``too_few_markers``). A rejected labeling does not
+        become the next warm start: the previous one is restored.
         """
+        prev = self.solver.q if self._warm else None
         res = self.solver.solve(markers_mm, warm=True)
         if not res.ok and str(res.reason).startswith("too_few_markers"):
             return True, 0.0, res
         ok = bool(self._ik.is_plausible(res))
-        if not ok:
-            self.solver.reset()  # a wrong labeling must not warm-start the next attempt
+        if ok:
+            self._warm = True
+        elif prev is not None:
+            self.solver.seed(prev)
+        else:
+            self.solver.reset()
         cost = float(res.residual_mm) if res.ok else float("inf")
         return ok, cost, res
+
+    @staticmethod
+    def marker_errors(result: Any) -> np.ndarray:
+        """(M,) mm: each marker's distance to the model after a solve (0 where not seen)."""
+        return np.asarray(result.marker_errors_mm)
 
     def pose(self, result: Any) -> dict[str, Any]:
         """The HandPoseOut fields of an IKResult."""
@@ -218,6 +231,7 @@ class PinocchioIK:
     def reset(self) -> None:
         """Forget the warm start."""
         self.solver.reset()
+        self._warm = False
 
 
 def pinocchio_ik_factory(settings: BridgeSettings) -> IKFactory:

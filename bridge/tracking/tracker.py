@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
+from itertools import permutations
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
@@ -74,7 +75,8 @@ class TrackerConfig:
     ghost_gate_mm / ghost_recheck_frames: a point the CNN left unlabeled is not asked about
     again while it stays within the gate of where it was, for that many frames at most.
     min_points: a hand with fewer points that cannot be tracked is "too_few_markers" (the
-    CNN is not asked).
+    CNN is not asked). repair_markers: how many of the worst markers (by the check's marker
+    errors) a rejected tracked labeling may permute before relabeling (0 or 1: no repair).
     """
 
     gate_mm: float = 35.0
@@ -91,11 +93,15 @@ class TrackerConfig:
     ghost_gate_mm: float = 8.0
     ghost_recheck_frames: int = 30
     min_points: int = 4
+    repair_markers: int = 3
 
     def __post_init__(self) -> None:
         for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
             if not getattr(self, name) > 0:
                 raise TrackerConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not isinstance(self.repair_markers, int) or not 0 <= self.repair_markers <= 4:
+            raise TrackerConfigError(
+                f"repair_markers must be an integer in [0, 4], got {self.repair_markers!r}")
         for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
@@ -178,7 +184,9 @@ class HandTracker:
 
     label_fn: ``labeler.label`` or any callable of that signature. side: "left" or "right",
     passed to the labeler. n_labels: markers in the marker set. check: plausibility check of a
-    labeling (None: every labeling is accepted).
+    labeling (None: every labeling is accepted). marker_errors: the per-marker error (M,) mm
+    of a check's payload; with it, a rejected tracked labeling is first repaired by trying
+    the other assignments of the `repair_markers` worst markers' points (swaps, 3-cycles).
     """
 
     def __init__(
@@ -188,6 +196,7 @@ class HandTracker:
         n_labels: int,
         config: TrackerConfig | None = None,
         check: CheckFn | None = None,
+        marker_errors: Callable[[Any], np.ndarray] | None = None,
     ) -> None:
         if side not in SIDES:
             raise TrackerConfigError(f"side must be one of {SIDES}, got {side!r}")
@@ -196,6 +205,7 @@ class HandTracker:
         self.label_fn, self.side, self.n_labels = label_fn, side, n_labels
         self.config = config or TrackerConfig()
         self.check = check
+        self.marker_errors = marker_errors
         self._shape = _ShapeStats(n_labels, self.config.shape_horizon)
         self._pos = np.full((n_labels, 3), np.nan)
         self._last_seen = np.full((n_labels, 3), np.nan)
@@ -281,6 +291,10 @@ class HandTracker:
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
                 best = (cost, labels, method, payload)
                 carried_try = (labels, state, method, relabeled, payload)
+                fixed = self._repair(labels, pts, payload)
+                if fixed is not None:
+                    labels, payload = fixed
+                    return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
         if n >= cfg.min_points:
             for method in dict.fromkeys((cfg.method, cfg.retry_method)):
                 res = self.label_fn(pts, method=method, side=self.side, known=None)
@@ -306,6 +320,26 @@ class HandTracker:
                            int((labels >= 0).sum()), calls, payload)
 
     # -- internals ----------------------------------------------------------------------------
+    def _repair(self, labels: np.ndarray, pts: np.ndarray, payload: Any
+                ) -> tuple[np.ndarray, Any] | None:
+        """The first plausible relabeling of the worst markers' points, or None."""
+        k = self.config.repair_markers
+        if self.marker_errors is None or payload is None or k < 2:
+            return None
+        err = np.asarray(self.marker_errors(payload), dtype=float)
+        idx = np.flatnonzero(labels >= 0)
+        if len(idx) < k or err.shape != (self.n_labels,):
+            return None
+        worst = idx[np.argsort(err[labels[idx]])[-k:]]  # point indices
+        their = labels[worst]
+        for perm in _PERMUTATIONS[k]:
+            trial = labels.copy()
+            trial[worst] = their[list(perm)]
+            ok, _, trial_payload = self._check(trial, pts)
+            if ok:
+                return trial, trial_payload
+        return None
+
     def _shape_snapshot(self) -> tuple[np.ndarray, np.ndarray]:
         """Shape weights (every SHAPE_REFRESH frames: spreads drift slowly), current means."""
         if self._snapshot is None or self._frames_since_snapshot >= SHAPE_REFRESH:
@@ -418,6 +452,10 @@ class HandTracker:
         else:
             self._ghost_age += 1
         return TrackResult(labels, markers, state, method, relabeled, calls, payload)
+
+
+_PERMUTATIONS = {k: list(permutations(range(k)))[1:] for k in range(2, 5)}
+"""Every non-identity permutation of k items."""
 
 
 @cache

@@ -209,3 +209,31 @@ def test_cnn_agreeing_with_tracking_outvotes_a_failed_check(truth_labeler, demo_
     _, results = run(tracker, truth_labeler, demo_frames["right"][:6], np.random.default_rng(12))
     assert results[5].state == "tracked" and results[5].cnn_calls == 1
     assert tracker.is_tracking  # the track is kept
+
+
+def test_a_rejected_swap_is_repaired_from_the_marker_errors_without_the_cnn(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][:3]
+    state = {"f": 0}
+
+    def check(markers):  # plausible iff right; from frame 1 on (frame 0 takes anything)
+        err = np.linalg.norm(np.nan_to_num(markers - frames[state["f"]]), axis=1)
+        return state["f"] == 0 or bool(err.max() < 1e-9), float(err.sum()), err
+
+    def swap_tips(labels, method):  # frame 0: the CNN swaps IndexPIP and IndexTip (19 mm apart)
+        out = labels.copy()
+        out[labels == 5], out[labels == 6] = 6, 5
+        return out
+
+    truth_labeler.wrong = swap_tips
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=check,
+                          marker_errors=lambda err: err)
+    rng = np.random.default_rng(13)
+    run(tracker, truth_labeler, frames[:1], rng)
+    truth_labeler.wrong = None
+    for f in (1, 2):
+        state["f"] = f
+        _, (res,) = run(tracker, truth_labeler, frames[f:f + 1], rng, t0=f * DT_NS)
+        assert np.array_equal(res.labels, truth_labeler.truth)
+        assert res.state == "tracked" and res.cnn_calls == 0
