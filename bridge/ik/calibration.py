@@ -14,8 +14,8 @@ mirrored x -> -x before estimation, see ``bridge.ik``):
 
 ``Calibration.estimate`` fits these to labeled frames in two steps. First a direct estimate:
 palm markers as medians in the triad frame, segment lengths from robust percentiles of
-inter-marker distances, the finger flexion axes from the plane of the MCP -> PIP directions,
-dorsal joint-to-marker offsets and the middle/distal split from hand-length ratios [Buchholz].
+inter-marker distances, the finger rest frames aligned with the palm axes, dorsal
+joint-to-marker offsets and the middle/distal split from hand-length ratios [Buchholz].
 Then a refinement that alternates IK on a subset of the frames with one linear least-squares
 fit of every segment vector, chain origin and marker offset (marker positions are linear in
 them once the joint rotations are fixed), regularised towards the direct estimate.
@@ -37,7 +37,7 @@ import numpy as np
 
 from ..errors import CalibrationError
 from ..markerset import MarkerSet, default_markerset
-from .geometry import frame_from_points, mirror_points
+from .geometry import frame_from_points, mirror_points, rigid_fit, rotation_about
 from .joints import FINGERS
 
 FORMAT = "handbridge.ik.calibration"
@@ -74,8 +74,10 @@ def thumb_rest_rotation() -> np.ndarray:
 
     The metacarpal points distally, about 40 degrees radial and 30 degrees palmar of the middle
     metacarpal, and the thumb is pronated so that its nail faces radially and a little dorsally
-    (Kapandji 2007, vol. 1; Hollister et al., J. Orthop. Res. 10(3):454-460, 1992). The same
-    rotation is used for every user, so that thumb angles compare across calibrations.
+    (Kapandji 2007, vol. 1; Hollister et al., J. Orthop. Res. 10(3):454-460, 1992), then
+    turned by ``THUMB_CMC_REST_DEG`` (flexion, abduction) so that the median CMC angles of
+    han2018 Users 1-3 are about 0. The same rotation is used for every user, so that thumb
+    angles compare across calibrations.
     """
     a, b = np.radians(40.0), np.radians(30.0)
     distal = np.array([-np.sin(a) * np.cos(b), -np.sin(b), -np.cos(a) * np.cos(b)])
@@ -83,7 +85,17 @@ def thumb_rest_rotation() -> np.ndarray:
     y_ref = np.array([-1.0, 0.4, 0.0])
     y = y_ref - (y_ref @ z) * z
     y /= np.linalg.norm(y)
-    return np.stack([np.cross(y, z), y, z], axis=1)
+    base = np.stack([np.cross(y, z), y, z], axis=1)
+    flex, abd = np.radians(THUMB_CMC_REST_DEG)
+    return base @ rotation_about(np.array([-1.0, 0, 0]), flex) @ rotation_about(
+        np.array([0, 1.0, 0]), abd)
+
+
+THUMB_CMC_REST_DEG = (8.0, -17.0)
+"""Median thumb CMC (flexion, abduction) on han2018 Users 1-3 before centring, degrees."""
+THUMB_MCP_REST_ABDUCTION_DEG = -20.0
+"""Fixed abduction of the thumb proximal phalanx at rest relative to the metacarpal, degrees
+(median of han2018 Users 1-3 with a straight rest); part of the thumb MCP joint placement."""
 
 
 def _as_vec(v: object, what: str) -> np.ndarray:
@@ -184,15 +196,20 @@ class Calibration:
         markerset: MarkerSet | None = None,
         side: str = "right",
         *,
+        template: Calibration | None | str = "default",
         refine: bool = True,
         refine_frames: int = 40,
         source: str = "",
     ) -> Calibration:
         """Estimate a calibration from labeled frames (F, M, 3), mm, tracker frame, NaN = missing.
 
-        side: the hand the frames show; a left hand is mirrored x -> -x first. Raises
-        CalibrationError when too few frames show the triad and the palm markers, when a
-        chain is never seen, or when the result is not a plausible hand.
+        side: the hand the frames show; a left hand is mirrored x -> -x first.
+        template: the starting geometry, scaled to the user's finger lengths and placed on
+        the user's triad (default: ``Calibration.default()``); None starts from the
+        anthropometric direct estimate instead (how the default itself is made). Then the
+        refinement fits every translation to the frames. Raises CalibrationError when too
+        few frames show the triad and the palm markers, when a chain is never seen, or when
+        the result is not a plausible hand.
         """
         markerset = markerset or default_markerset()
         frames = np.asarray(frames_mm, dtype=np.float64)
@@ -205,7 +222,13 @@ class Calibration:
         frames = np.where(np.isfinite(frames), frames, np.nan) * 1e-3
         if side == "left":
             frames = mirror_points(frames)
-        cal = _direct_estimate(frames, markerset, side, source)
+        if template == "default":
+            template = cls.default(markerset)
+        if template is None:
+            cal = _direct_estimate(frames, markerset, side, source)
+        else:
+            template.check_markerset(markerset)
+            cal = _template_estimate(frames, markerset, side, source, template)
         if refine:
             cal = _refine(cal, frames, markerset, refine_frames)
         return cal
@@ -297,6 +320,82 @@ def _default_cached() -> Calibration:
     return Calibration.from_dict(json.loads(text))
 
 
+# -- the template estimate -------------------------------------------------------------------
+_SCALE_PAIRS = [("{f}_mcp", "{f}_pip", 10), ("{f}_pip", "{f}_tip", 90)]
+
+
+def _template_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str,
+                       template: Calibration) -> Calibration:
+    """The template scaled to the user's finger lengths and placed on the user's triad.
+
+    Scale: the median over fingers of the ratio between the user's straight-finger marker
+    distances (10th percentile of MCP-PIP, 90th of PIP-tip, as in the direct estimate) and
+    the template's at the rest pose. Placement: the user's triad shape (medians in the triad
+    frame) is rigidly fitted to the scaled template's triad, which fixes the palm frame.
+    """
+    from .hand_model import HandModel
+
+    roles = _Roles(ms)
+    a, b, c = roles.triad
+    tri = frames[:, [a, b, c]]
+    ok = np.isfinite(tri).all(axis=(1, 2))
+    if ok.sum() < _MIN_FRAMES:
+        raise CalibrationError(
+            f"the back-of-hand triad is complete in {int(ok.sum())} of {len(frames)} frames; "
+            f"calibration needs at least {_MIN_FRAMES}")
+    f = frames[ok]
+    rest = HandModel.build(template, side="right", markerset=ms)
+    q0 = rest.configuration(np.eye(3), np.zeros(3), np.zeros(21))
+    rest_mm = rest.marker_positions_mm(q0)
+    ratios = []
+    for g in FINGERS:
+        for j0, j1, pct in _SCALE_PAIRS:
+            i0, i1 = roles.at[j0.format(f=g)], roles.at[j1.format(f=g)]
+            d = np.linalg.norm(f[:, i0] - f[:, i1], axis=1) * 1e3
+            if np.isfinite(d).sum() >= _MIN_FRAMES:
+                ratios.append(_percentile(d, pct, "") / np.linalg.norm(rest_mm[i0] - rest_mm[i1]))
+    if len(ratios) < 3:
+        raise CalibrationError("too few finger markers seen to scale the hand template")
+    rot = frame_from_points(f[:, a], f[:, b], f[:, c])
+    org = f[:, [a, b, c]].mean(axis=1)
+    user_triad = np.median(np.einsum("fji,fmj->fmi", rot, tri[ok] - org[:, None]), axis=0)
+    names = [ms.names[i] for i in (a, b, c)]
+
+    def placed(scale: float) -> Calibration:
+        cal = template.scaled(scale)
+        tmpl_triad = np.array([cal.marker_offsets_m[n] for n in names])
+        r, t, _ = rigid_fit(user_triad, tmpl_triad)
+        offsets = dict(cal.marker_offsets_m)
+        offsets.update({n: r @ p + t for n, p in zip(names, user_triad)})
+        return replace(cal, marker_offsets_m=offsets, side=side, source=source)
+
+    # the distance ratios give a first scale; the IK residual on a few frames settles it
+    first = float(np.median(ratios))
+    probe = f[np.linspace(0, len(f) - 1, min(15, len(f))).astype(int)] * 1e3
+    grid = first * np.linspace(0.8, 1.2, 9)
+    cost = [_residual(placed(g), probe, ms) for g in grid]
+    i = int(np.argmin(cost))
+    scale = float(grid[i])
+    if 0 < i < len(grid) - 1:  # parabola through the best three
+        c0, c1, c2 = cost[i - 1], cost[i], cost[i + 1]
+        den = c0 - 2 * c1 + c2
+        if den > 0:
+            scale += 0.5 * (c0 - c2) / den * (grid[1] - grid[0])
+    cal = placed(scale)
+    return replace(cal, info={"frames": float(len(frames)), "triad_frames": float(ok.sum()),
+                              "template_scale": scale})
+
+
+def _residual(cal: Calibration, frames_mm: np.ndarray, ms: MarkerSet) -> float:
+    """RMS IK residual (mm) of cold solves of frames (F, M, 3) mm with a calibration."""
+    from .hand_model import HandModel
+    from .solver import IKSolver
+
+    solver = IKSolver(HandModel.build(cal, side="right", markerset=ms))
+    res = [solver.solve(x, warm=False) for x in frames_mm]
+    return float(np.sqrt(np.mean([r.residual_mm ** 2 if r.ok else 1e4 for r in res])))
+
+
 # -- the direct estimate ---------------------------------------------------------------------
 class _Roles:
     """Label indices by anatomical role (from each marker's ``joint``), checked once."""
@@ -370,8 +469,6 @@ def _direct_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str) 
         return (p - wrist) @ r_tp  # == r_tp.T @ (p - wrist) for each row
 
     offsets = {ms.names[i]: to_palm(palm_local[i]) for i in roles.palm}
-    # every frame's markers in the palm frame
-    in_palm = to_palm(local)
     origins, rotations, bones = {}, {}, {}
     for g in FINGERS:
         i_m, i_p, i_t = at[f"{g}_mcp"], at[f"{g}_pip"], at[f"{g}_tip"]
@@ -379,7 +476,7 @@ def _direct_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str) 
         l_mt = _percentile(dist(i_p, i_t), 90, f"{g} PIP-tip")
         _, r_mid, r_dist = BUCHHOLZ_RATIOS[g][1:]
         l_m, l_d = l_mt * r_mid / (r_mid + r_dist), l_mt * r_dist / (r_mid + r_dist)
-        rot_f = _finger_rest_rotation(in_palm[:, i_p] - in_palm[:, i_m])
+        rot_f = np.eye(3)  # rest frame = palm axes: abduction about the palm normal
         origins[g] = offsets[ms.names[i_m]] - _H_MCP * hl * rot_f[:, 1]
         rotations[g] = rot_f
         prox, mid, dist_ = SEGMENTS[g]
@@ -415,30 +512,9 @@ def _direct_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str) 
     )
 
 
-def _finger_rest_rotation(directions: np.ndarray) -> np.ndarray:
-    """Rest frame of a finger from its MCP -> PIP marker directions (F, 3) in the palm frame.
-
-    X is the normal of the plane the directions sweep (the flexion axis), oriented like the
-    palm's X; -Z is the direction in that plane closest to the palm's -Z; Y = Z x X. Without
-    enough flexion to span a plane, the palm axes are used.
-    """
-    d = directions[np.isfinite(directions).all(axis=1)]
-    d = d / np.linalg.norm(d, axis=1, keepdims=True)
-    ex = np.array([1.0, 0.0, 0.0])
-    if len(d) >= _MIN_FRAMES:
-        _, s, vt = np.linalg.svd(d, full_matrices=False)
-        if s[1] > 0.25 * s[0]:  # the directions span a plane: flexion was seen
-            n = vt[2] * np.sign(vt[2, 0] or 1.0)
-            if n[0] > np.cos(np.radians(35.0)):  # within 35 degrees of the palm's X
-                ex = n
-    z = np.array([0.0, 0.0, 1.0]) - ex[2] * ex
-    z /= np.linalg.norm(z)
-    return np.stack([ex, np.cross(z, ex), z], axis=1)
-
-
 # -- refinement ------------------------------------------------------------------------------
 def _refine(cal: Calibration, frames: np.ndarray, ms: MarkerSet, n_frames: int,
-            rounds: int = 3, prior_mm: float = 4.0) -> Calibration:
+            rounds: int = 8, prior_mm: float = 10.0) -> Calibration:
     """Alternate IK on up to n_frames frames and a linear fit of all translations (see module)."""
     from .hand_model import HandModel
     from .solver import IKSolver
@@ -474,7 +550,8 @@ def _linear_fit(cal: Calibration, model, qs: list[np.ndarray], obs: np.ndarray,
     With each frame's wrist pose and joint rotations fixed (from IK), a marker on segment s of
     chain c is p = p_wrist + R_palm o_c + sum_{s' before s} R_{s'} b_{s'} + R_s m: linear in
     o_c, the b_s' and m. Palm markers and wrist poses stay (they fix the gauge); each
-    parameter is pulled towards its current value with weight 1 mm per prior_m of change.
+    parameter is pulled towards its current value: a change of prior_m costs as much as 1 mm
+    of marker error in every frame.
     """
     import pinocchio as pin
 
@@ -487,9 +564,9 @@ def _linear_fit(cal: Calibration, model, qs: list[np.ndarray], obs: np.ndarray,
     current = {("origin", c): cal.chain_origins_m[c] for c in CHAINS}
     current.update({("bone", s): cal.bones_m[s] for c in CHAINS for s in SEGMENTS[c][:2]})
     current.update({p: cal.marker_offsets_m[p[1]] for p in params if p[0] == "marker"})
-    w = 1e-3 / prior_m
-    ata = np.eye(n_unk) * w * w
-    atb = w * w * np.concatenate([current[p] for p in params])
+    w2 = len(qs) * (1e-3 / prior_m) ** 2  # prior_m of change costs 1 mm in every frame
+    ata = np.eye(n_unk) * w2
+    atb = w2 * np.concatenate([current[p] for p in params])
     data = model.model.createData()
     joint_id = {s: model.model.getJointId(j) for s, j in model.segment_joint.items()}
     for q, x in zip(qs, obs):
@@ -547,7 +624,7 @@ def main(argv: list[str] | None = None) -> int:
         x = x[np.linspace(0, len(x) - 1, min(args.frames_per_recording, len(x))).astype(int)]
         pooled.append(mirror_points(x) if rec.side == "left" else x)
     frames = np.concatenate(pooled)
-    cal = Calibration.estimate(frames, ms, side="right", refine_frames=200,
+    cal = Calibration.estimate(frames, ms, side="right", template=None, refine_frames=200,
                                source=f"population default: {len(pooled)} recordings, "
                                       f"{len(frames)} frames (han2018, CC BY-NC 4.0)")
     cal = replace(cal, side=None)

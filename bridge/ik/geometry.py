@@ -12,17 +12,26 @@ MIRROR = np.diag([-1.0, 1.0, 1.0])
 """The reflection x -> -x that maps a left hand onto a right hand (and back)."""
 
 
-def rigid_fit(local: np.ndarray, world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rotation R (3, 3) and translation t (3,) minimizing |R @ local_i + t - world_i|^2 (Kabsch).
+def rigid_fit(local: np.ndarray, world: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Rotation R (3, 3), translation t (3,) minimizing |R @ local_i + t - world_i|^2 (Kabsch).
 
-    local, world: shape (N, 3), N >= 3 points not all on a line, any length unit (t has it).
+    local, world: shape (N, 3), any length unit (t has it). The third value is the second
+    singular value of the cross-covariance relative to the first: near 0 when the points lie
+    on a line (or N < 3) and the rotation about that line is undetermined.
     """
     cl, cw = local.mean(axis=0), world.mean(axis=0)
     h = (local - cl).T @ (world - cw)
-    u, _, vt = np.linalg.svd(h)
-    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
-    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-    return r, cw - r @ cl
+    u, s, vt = np.linalg.svd(h)
+    r = vt.T @ u.T
+    if _det3(r) < 0:
+        vt[2] *= -1.0
+        r = vt.T @ u.T
+    return r, cw - r @ cl, float(s[1] / s[0]) if s[0] > 0 else 0.0
+
+
+def _det3(r: np.ndarray) -> float:
+    a, b, c, d, e, f, g, h, i = r.ravel().tolist()
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
 def frame_from_points(p0: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> np.ndarray:
@@ -47,6 +56,15 @@ def matrix_to_quat_xyzw(r: np.ndarray) -> np.ndarray:
     r = np.asarray(r, dtype=np.float64)
     m = r.reshape(-1, 3, 3)
     m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    t3 = 1.0 + m00 + m11 + m22
+    if t3.min() > 0.2:  # fast path: |w| is the largest component of every quaternion
+        q = np.empty((len(m), 4))
+        q[:, 0] = m[:, 2, 1] - m[:, 1, 2]
+        q[:, 1] = m[:, 0, 2] - m[:, 2, 0]
+        q[:, 2] = m[:, 1, 0] - m[:, 0, 1]
+        q[:, 3] = t3
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        return q.reshape(r.shape[:-2] + (4,))
     s21, d21 = m[:, 2, 1] + m[:, 1, 2], m[:, 2, 1] - m[:, 1, 2]
     s02, d02 = m[:, 0, 2] + m[:, 2, 0], m[:, 0, 2] - m[:, 2, 0]
     s10, d10 = m[:, 1, 0] + m[:, 0, 1], m[:, 1, 0] - m[:, 0, 1]

@@ -31,13 +31,14 @@ import pinocchio as pin
 
 from ..errors import CalibrationError
 from ..markerset import MarkerSet, default_markerset
-from .calibration import CHAINS, SEGMENTS, Calibration
-from .geometry import mirror_points
+from .calibration import CHAINS, SEGMENTS, THUMB_MCP_REST_ABDUCTION_DEG, Calibration
+from .geometry import mirror_points, rotation_about
 from .joints import JOINTS, JointSpec
 from .openxr import OPENXR_JOINT_NAMES, openxr_joint_frames
 
 FLEXION_AXIS = np.array([-1.0, 0.0, 0.0])
 ABDUCTION_AXIS = np.array([0.0, 1.0, 0.0])
+THUMB_MCP_REST = rotation_about(ABDUCTION_AXIS, np.radians(THUMB_MCP_REST_ABDUCTION_DEG))
 _SEGMENT_MASS_KG = 0.01  # nominal, only so that the URDF is complete; IK ignores inertia
 
 
@@ -103,6 +104,8 @@ class HandModel:
                     placement = pin.SE3(cal.chain_rotations[chain], cal.chain_origins_m[chain])
                 elif source is None:
                     placement = pin.SE3.Identity()
+                elif spec.name == "thumb_mcp_flexion":
+                    placement = pin.SE3(THUMB_MCP_REST, cal.bones_m[source])
                 else:
                     placement = pin.SE3(np.eye(3), cal.bones_m[source])
                 jm = pin.JointModelRY() if axis is ABDUCTION_AXIS else \

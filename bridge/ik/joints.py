@@ -61,19 +61,21 @@ FINGERS: tuple[str, ...] = ("index", "middle", "ring", "pinky")
 DIP_PIP_RATIO = 2.0 / 3.0
 """The soft DIP-PIP tie, theta_DIP = 2/3 theta_PIP [Lee-Kunii]."""
 
-_FINGER_ABDUCTION_DEG = {"index": 30.0, "middle": 25.0, "ring": 25.0, "pinky": 35.0}
+_FINGER_ABDUCTION_DEG = {"index": 35.0, "middle": 25.0, "ring": 25.0, "pinky": 35.0}
 
 
 def _thumb_specs() -> list[JointSpec]:
     return [
-        JointSpec("thumb_cmc_flexion", "thumb_cmc_link", *_deg(-45, 60),
+        JointSpec("thumb_cmc_flexion", "thumb_cmc_link", *_deg(-55, 60),
                   "Cooney 1981 (arc ~50 deg), widened for the population rest orientation"),
         JointSpec("thumb_cmc_abduction", "thumb_metacarpal", *_deg(-40, 70),
                   "AAOS 1965 palmar abduction 70; adduction side after Cooney 1981, widened"),
         JointSpec("thumb_mcp_flexion", "thumb_mcp_link", *_deg(-20, 80),
                   "AAOS 1965 flexion 50, widened (Hume 1990 functional range up to 56+)"),
-        JointSpec("thumb_mcp_abduction", "thumb_proximal", *_deg(-25, 25),
-                  "Kapandji 2007: small radial/ulnar deviation, widened for glove slack"),
+        JointSpec("thumb_mcp_abduction", "thumb_proximal", *_deg(-40, 30),
+                  "Kapandji 2007: small radial/ulnar deviation; widened because it also takes "
+                  "the metacarpal's axial rotation in opposition (Cooney 1981), which a 2-DoF "
+                  "CMC lacks"),
         JointSpec("thumb_ip_flexion", "thumb_distal", *_deg(-20, 90),
                   "AAOS 1965 flexion 80, hyperextension 20"),
     ]
@@ -84,10 +86,14 @@ def _finger_specs(finger: str) -> list[JointSpec]:
     return [
         JointSpec(f"{finger}_mcp_abduction", f"{finger}_mcp_link", *_deg(-abd, abd),
                   "Kapandji 2007: about 30 deg each way, more for index and little finger"),
-        JointSpec(f"{finger}_mcp_flexion", f"{finger}_proximal", *_deg(-45, 100),
-                  "AAOS 1965 hyperextension 45; Hume 1990 flexion 100"),
-        JointSpec(f"{finger}_pip_flexion", f"{finger}_middle", *_deg(-10, 110),
-                  "AAOS 1965 extension 0 (10 deg slack); Hume 1990 flexion 105"),
+        JointSpec(f"{finger}_mcp_flexion", f"{finger}_proximal",
+                  *_deg(-45, 110 if finger in ("index", "middle") else 120),
+                  "AAOS 1965 hyperextension 45; Hume 1990 flexion 100 (10 deg slack; ring "
+                  "and little +10 more for the 4th/5th CMC flexion of palm cupping, Kapandji "
+                  "2007, which the rigid palm lacks)"),
+        JointSpec(f"{finger}_pip_flexion", f"{finger}_middle", *_deg(-20, 110),
+                  "AAOS 1965 extension 0 (20 deg slack: marker-defined zero); Hume 1990 "
+                  "flexion 105"),
         JointSpec(f"{finger}_dip_flexion", f"{finger}_distal", *_deg(-20, 90),
                   "AAOS 1965 flexion 90, hyperextension 10 (10 deg slack)"),
     ]

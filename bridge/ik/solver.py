@@ -20,11 +20,43 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dposv as _dposv
 
 from ..errors import IKInputError
 from .geometry import matrix_to_quat_xyzw, mirror_points, mirror_quat_xyzw, rigid_fit
 from .hand_model import HandModel
 from .joints import DIP_PIP_RATIO, FINGERS, joint_index
+
+_MIRROR_MM = np.array([-1e-3, 1e-3, 1e-3])
+_LEVI_CIVITA = np.zeros((3, 9))
+"""p @ _LEVI_CIVITA, reshaped (3, 3), is the cross-product matrix [p]x."""
+_LEVI_CIVITA[2, 1], _LEVI_CIVITA[1, 2], _LEVI_CIVITA[2, 3] = -1.0, 1.0, 1.0
+_LEVI_CIVITA[0, 5], _LEVI_CIVITA[1, 6], _LEVI_CIVITA[0, 7] = -1.0, -1.0, 1.0
+
+
+def _left_product(q: np.ndarray) -> np.ndarray:
+    """The 4x4 matrix L with L @ p = q (x) p for quaternions in (x, y, z, w) order."""
+    x, y, z, w = q
+    return np.array([[w, -z, y, x], [z, w, -x, y], [-y, x, w, z], [-x, -y, -z, w]])
+
+
+def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Solve a x = b for a symmetric positive definite a (LAPACK dposv, little overhead)."""
+    _, x, info = _dposv(a, b, lower=0, overwrite_a=0, overwrite_b=0)
+    return x if info == 0 else np.linalg.lstsq(a, b, rcond=None)[0]
+
+
+class _Plan(NamedTuple):
+    """Per visibility pattern: what the iterations index with."""
+
+    frame_ids: list[int]
+    mask: np.ndarray
+    k: int
+    normal: np.ndarray
+    tie_ata: np.ndarray
+    palm_idx: np.ndarray
+    palm_local: np.ndarray
+    n_palm: int
 
 
 class IKResult(NamedTuple):
@@ -62,9 +94,9 @@ class IKConfig:
 
     max_iterations_warm: int = 8
     max_iterations_cold: int = 60
-    tolerance: float = 2e-4
-    """Stop when no velocity component of the step exceeds this (rad, or m for the wrist)."""
-    damping_m: float = 3e-3
+    tolerance_m: float = 1e-3
+    """Stop when the step moves no model marker by more than this (metres, linearized)."""
+    damping_m: float = 1e-3
     """lambda: the marker error (m) that one unit of step costs; larger is slower but safer."""
     dip_tie_m_per_rad: float = 0.006
     """Weight of the DIP-PIP tie: 1 rad off the tie costs like this many metres of error."""
@@ -76,7 +108,7 @@ class IKConfig:
     def __post_init__(self) -> None:
         if self.max_iterations_warm < 1 or self.max_iterations_cold < 1:
             raise ValueError(f"iteration limits must be >= 1, got {self}")
-        if not (self.tolerance > 0 and self.damping_m >= 0 and self.dip_tie_m_per_rad >= 0):
+        if not (self.tolerance_m > 0 and self.damping_m >= 0 and self.dip_tie_m_per_rad >= 0):
             raise ValueError(f"tolerance > 0, damping and tie weight >= 0 required, got {self}")
         if self.min_palm_markers < 3:
             raise ValueError(f"min_palm_markers must be >= 3, got {self.min_palm_markers}")
@@ -108,6 +140,7 @@ class IKSolver:
         self._ties = self._dip_ties(model)
         self._q_rest = model.configuration(np.eye(3), np.zeros(3), np.zeros(21))
         self._q: np.ndarray | None = None
+        self._plans: dict[bytes, _Plan] = {}
         self._fallback = self._pose(self._q_rest, 0.0, np.zeros(self._n_markers),
                                     np.zeros(self._n_markers, bool), 0, False, "")
 
@@ -156,31 +189,29 @@ class IKSolver:
                 f"got {x.shape}")
         vis = np.isfinite(x).all(axis=1)
         if self._mirror:
-            x = mirror_points(x)
-        x = x * 1e-3
-        palm_vis = vis[self._palm_idx]
-        n_palm = int(palm_vis.sum())
-        if n_palm < self.config.min_palm_markers:
-            return self._fail(vis, f"too_few_markers: {n_palm} palm markers visible, need "
+            x = x * _MIRROR_MM
+        else:
+            x = x * 1e-3
+        plan = self._plan(vis)
+        if plan.n_palm < self.config.min_palm_markers:
+            return self._fail(vis, f"too_few_markers: {plan.n_palm} palm markers visible, need "
                                    f"{self.config.min_palm_markers} to place the wrist")
-        palm_obs = x[self._palm_idx[palm_vis]]
-        spread = np.linalg.svd(palm_obs - palm_obs.mean(axis=0), compute_uv=False)
-        if spread[1] < 5e-3:  # collinear: the wrist rotation about the line is unknown
-            return self._fail(vis, "too_few_markers: the visible palm markers lie on a line")
-        r0, t0 = rigid_fit(self._palm_local[palm_vis], palm_obs)
         cold = not warm or self._q is None
+        if cold or plan.n_palm < len(self._palm_idx):
+            r0, t0, spread = rigid_fit(plan.palm_local, x[plan.palm_idx])
+            if spread < 0.05:
+                return self._fail(vis, "too_few_markers: the visible palm markers lie on a line")
         if cold:
             q = self.hand.configuration(r0, t0, np.zeros(21))
+            max_it = self.config.max_iterations_cold
         else:
             q = self._q.copy()
-            q[:3] = t0
-            q[3:7] = pin.Quaternion(r0).coeffs()
-        q, e, it = self._iterate(q, x[vis], vis, self.config.max_iterations_cold if cold
-                                 else self.config.max_iterations_warm)
+            max_it = self.config.max_iterations_warm
+        q, e, it = self._iterate(q, x[vis], plan, max_it)
         err = np.zeros(self._n_markers)
-        err[vis] = np.linalg.norm(e, axis=1) * 1e3
-        rms = float(np.sqrt(np.mean(err[vis] ** 2)))
-        if not (np.isfinite(q).all() and rms <= self.config.diverged_mm):
+        err[vis] = np.sqrt((e * e).sum(axis=1)) * 1e3
+        rms = float(np.sqrt((err * err).sum() / plan.k))
+        if not (rms <= self.config.diverged_mm and np.isfinite(q).all()):
             if commit:
                 self._q = None
             return self._fail(vis, f"diverged: residual {rms:.1f} mm after {it} iterations")
@@ -189,22 +220,39 @@ class IKSolver:
             self._q, self._fallback = q, res
         return res
 
-    def _iterate(self, q: np.ndarray, obs: np.ndarray, vis: np.ndarray,
+    def _plan(self, vis: np.ndarray) -> _Plan:
+        """Index tables for one visibility pattern (cached: most frames share a pattern)."""
+        key = vis.tobytes()
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+        ties = [(i_d, i_p) for i_d, i_p, mid in self._ties if not vis[mid].any()]
+        tie_rows = np.zeros((len(ties), 21))
+        for r, (i_d, i_p) in enumerate(ties):
+            tie_rows[r, i_d - 6], tie_rows[r, i_p - 6] = 1.0, -DIP_PIP_RATIO
+        tie_ata = (tie_rows.T @ tie_rows) * self.config.dip_tie_m_per_rad ** 2
+        normal = self._damp.copy()
+        normal[6:, 6:] += tie_ata
+        palm_vis = vis[self._palm_idx]
+        k = int(vis.sum())
+        plan = _Plan(
+            frame_ids=self._frame_ids[vis].tolist(), mask=self._support[vis][:, None, :],
+            k=k, normal=normal, tie_ata=tie_ata, palm_idx=self._palm_idx[palm_vis],
+            palm_local=self._palm_local[palm_vis], n_palm=int(palm_vis.sum()),
+        )
+        if len(self._plans) > 256:
+            self._plans.clear()
+        self._plans[key] = plan
+        return plan
+
+    def _iterate(self, q: np.ndarray, obs: np.ndarray, plan: _Plan,
                  max_it: int) -> tuple[np.ndarray, np.ndarray, int]:
         """Damped least squares from q; returns q, the final marker errors (K, 3) m, iterations."""
-        m, d, nv = self._m, self._d, self._nv
-        fids = self._frame_ids[vis]
-        mask = self._support[vis][:, None, :]  # (K, 1, nv)
-        k = len(fids)
-        ties = [(i_d, i_p) for i_d, i_p, mid in self._ties if not vis[mid].any()]
-        tie_rows = np.zeros((len(ties), nv))
-        for r, (i_d, i_p) in enumerate(ties):
-            tie_rows[r, i_d], tie_rows[r, i_p] = 1.0, -DIP_PIP_RATIO
-        tie_rows *= self.config.dip_tie_m_per_rad
-        tie_normal = tie_rows.T @ tie_rows + self._damp
-        tie_a = tie_rows[:, 6:]
-        lo, hi = self._lower, self._upper
-        skew = np.zeros((k, 3, 3))
+        m, d = self._m, self._d
+        fids, mask, k, nv = plan.frame_ids, plan.mask, plan.k, self._nv
+        normal, tie_ata = plan.normal, plan.tie_ata
+        lo, hi, tol = self._lower, self._upper, self.config.tolerance_m
+        levi = _LEVI_CIVITA
         it = 0
         while True:
             pin.computeJointJacobians(m, d, q)
@@ -215,24 +263,24 @@ class IKSolver:
             if it == max_it:
                 return q, e, it
             jac = d.J
-            skew[:, 0, 1], skew[:, 0, 2], skew[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
-            skew[:, 1, 0], skew[:, 2, 0], skew[:, 2, 1] = p[:, 2], -p[:, 1], p[:, 0]
+            skew = (p @ levi).reshape(k, 3, 3)
             jm = ((jac[:3] - skew @ jac[3:]) * mask).reshape(3 * k, nv)
-            a = jm.T @ jm + tie_normal
+            a = jm.T @ jm + normal
             g = jm.T @ e.reshape(-1)
-            g[6:] -= tie_a.T @ (tie_a @ q[7:])
-            dq = np.linalg.solve(a, g)
+            g[6:] -= tie_ata @ q[7:]
             ang = q[7:]
-            blocked = ((ang <= lo + 1e-9) & (dq[6:] < 0)) | ((ang >= hi - 1e-9) & (dq[6:] > 0))
-            if blocked.any():
+            dq = _spd_solve(a, g)
+            at_lo, at_hi = ang <= lo, ang >= hi
+            if (at_lo | at_hi).any() and (
+                    blocked := (at_lo & (dq[6:] < 0)) | (at_hi & (dq[6:] > 0))).any():
                 b = np.flatnonzero(blocked) + 6
                 a[b, :], a[:, b], g[b] = 0.0, 0.0, 0.0
                 a[b, b] = 1.0
-                dq = np.linalg.solve(a, g)
+                dq = _spd_solve(a, g)
             q = pin.integrate(m, q, dq)
             np.clip(q[7:], lo, hi, out=q[7:])
             it += 1
-            if np.abs(dq).max() < self.config.tolerance:
+            if np.abs(jm @ dq).max() < tol:  # no marker moves more than tol: converged
                 max_it = it  # one more pass computes the final errors
 
     # -- results ---------------------------------------------------------------------------------
@@ -243,10 +291,14 @@ class IKSolver:
         if not fresh:
             pin.framesForwardKinematics(self._m, d, q)
         frames = d.oMf.tolist()
-        xr = [frames[i] for i in self._xr_ids]
-        pos = np.array([f.translation for f in xr])
-        quat = matrix_to_quat_xyzw(np.array([f.rotation for f in xr]))
+        h = np.array([frames[i].homogeneous for i in self._xr_ids])
+        pos = h[:, :3, 3]
         wrist_p, wrist_q = q[:3].copy(), q[3:7] / np.linalg.norm(q[3:7])
+        # rotations relative to the wrist stay well below 180 degrees (the fast quaternion
+        # path); the world quaternion is then wrist (x) relative, one 4x4 product
+        rel = np.matmul(d.oMi[1].rotation.T, h[:, :3, :3])
+        quat = matrix_to_quat_xyzw(rel) @ _left_product(wrist_q).T
+        quat *= np.where(quat[:, 3:] < 0, -1.0, 1.0)
         if self._mirror:
             pos, quat = mirror_points(pos), mirror_quat_xyzw(quat)
             wrist_p, wrist_q = mirror_points(wrist_p), mirror_quat_xyzw(wrist_q)
