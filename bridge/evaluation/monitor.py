@@ -72,6 +72,7 @@ class MonitorSummary:
     bridge_ms_p50_tracking: float
     bridge_ms_p50_relabel: float
     bridge_ms_p99: float
+    bridge_ms_mean: float
     frames_tracking: int
     frames_relabel: int
     states: dict[str, int]
@@ -181,6 +182,7 @@ class PoseMonitor:
             bridge_ms_p50_tracking=pct(bridge[~rel], 50) if len(rel) else float("nan"),
             bridge_ms_p50_relabel=pct(bridge[rel], 50) if len(rel) else float("nan"),
             bridge_ms_p99=pct(bridge, 99),
+            bridge_ms_mean=float(bridge.mean()) if len(bridge) else float("nan"),
             frames_tracking=int((~rel).sum()),
             frames_relabel=int(rel.sum()),
             states=states,

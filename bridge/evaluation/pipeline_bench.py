@@ -17,7 +17,9 @@ JSON keys: ``frames_sent`` (marker frames seen on the wire), ``frames_received``
 every visible marker of every hand is labeled right), ``e2e_ms_p50/p99`` (publish to pose
 received), ``bridge_ms_p50_tracking`` / ``bridge_ms_p50_relabel`` (bridge time per frame, all
 hands, receive to publish, for frames where every hand was tracked / some hand was not),
-``max_rate_hz_no_drops``, the bridge's counters and the machine.
+``max_rate_hz_no_drops``, ``max_rate_hz_capacity`` (1000 / mean bridge ms per frame: the rate
+the worker could sustain if the machine gave it a core; an estimate, not a measurement), the
+bridge's counters and the machine.
 """
 
 from __future__ import annotations
@@ -170,6 +172,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "dropped": sent - main.frames_received,
         **{k: v for k, v in asdict(main).items() if k not in ("frames_received",)},
         "max_rate_hz_no_drops": max_rate,
+        "max_rate_hz_capacity": (1000.0 / main.bridge_ms_mean) if main.bridge_ms_mean > 0
+        else float("nan"),
         "sweep": sweep_log,
         "rate_hz": rate,
         "hands": hands,
