@@ -34,6 +34,19 @@ _LEVI_CIVITA[2, 1], _LEVI_CIVITA[1, 2], _LEVI_CIVITA[2, 3] = -1.0, 1.0, 1.0
 _LEVI_CIVITA[0, 5], _LEVI_CIVITA[1, 6], _LEVI_CIVITA[0, 7] = -1.0, -1.0, 1.0
 
 
+def stacked_jacobian(joint_jacobian: np.ndarray, points: np.ndarray,
+                     mask: np.ndarray) -> np.ndarray:
+    """Marker Jacobians stacked (3K, nv) from the world joint Jacobian (6, nv) of
+    ``computeJointJacobians`` and the K marker positions (K, 3), metres.
+
+    J_k = J_lin - [p_k]x J_ang (the velocity of a point moving with the joint), times the
+    support mask (K, 1, nv): 1 where the velocity moves marker k.
+    """
+    k, nv = len(points), joint_jacobian.shape[1]
+    skew = (points @ _LEVI_CIVITA).reshape(k, 3, 3)
+    return ((joint_jacobian[:3] - skew @ joint_jacobian[3:]) * mask).reshape(3 * k, nv)
+
+
 def _left_product(q: np.ndarray) -> np.ndarray:
     """The 4x4 matrix L with L @ p = q (x) p for quaternions in (x, y, z, w) order."""
     x, y, z, w = q
@@ -249,10 +262,9 @@ class IKSolver:
                  max_it: int) -> tuple[np.ndarray, np.ndarray, int]:
         """Damped least squares from q; returns q, the final marker errors (K, 3) m, iterations."""
         m, d = self._m, self._d
-        fids, mask, k, nv = plan.frame_ids, plan.mask, plan.k, self._nv
+        fids, mask = plan.frame_ids, plan.mask
         normal, tie_ata = plan.normal, plan.tie_ata
         lo, hi, tol = self._lower, self._upper, self.config.tolerance_m
-        levi = _LEVI_CIVITA
         it = 0
         while True:
             pin.computeJointJacobians(m, d, q)
@@ -262,9 +274,7 @@ class IKSolver:
             e = obs - p
             if it == max_it:
                 return q, e, it
-            jac = d.J
-            skew = (p @ levi).reshape(k, 3, 3)
-            jm = ((jac[:3] - skew @ jac[3:]) * mask).reshape(3 * k, nv)
+            jm = stacked_jacobian(d.J, p, mask)
             a = jm.T @ jm + normal
             g = jm.T @ e.reshape(-1)
             g[6:] -= tie_ata @ q[7:]

@@ -1,0 +1,58 @@
+"""``handbridge eval-ik`` end to end on a few synthetic frames and a short recording."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from bridge.cli import main
+from bridge.ik import Calibration, HandModel
+from bridge.ik.synthetic import observe, trajectory
+
+KEYS = ("median_joint_error_deg", "p95_joint_error_deg", "rms_residual_mm", "us_per_frame_warm",
+        "us_per_frame_cold", "swap_detection_rate")
+
+
+def test_synthetic_json_has_the_keys(tmp_path):
+    out = tmp_path / "ik.json"
+    assert main(["eval-ik", "--synthetic", "40", "--seed", "2", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    for key in KEYS:
+        assert data[key] is not None, key
+    assert data["median_joint_error_deg"] < 5
+    assert data["synthetic"]["frames"] == 40
+
+
+def test_data_mode_on_a_trc(tmp_path):
+    model = HandModel.build(Calibration.default().scaled(1.1), "right")
+    rng = np.random.default_rng(0)
+    x = observe(model, trajectory(model, rng, 300), rng, noise_mm=1.0, max_missing=0)
+    path = tmp_path / "take_right.trc"
+    names = model.markerset.names
+    lines = ["PathFileType\t4\t(X/Y/Z)\ttake_right.trc",
+             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
+             "OrigDataStartFrame\tOrigNumFrames",
+             f"120\t120\t{len(x)}\t{len(names)}\tmm\t120\t1\t{len(x)}",
+             "Frame#\tTime\t" + "\t\t\t".join(names),
+             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(len(names))), ""]
+    lines += [f"{f + 1}\t{f / 120:.5f}\t" + "\t".join(f"{v:.3f}" for v in frame.ravel())
+              for f, frame in enumerate(x)]
+    path.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "ik.json"
+    assert main(["eval-ik", "--data", str(path), "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["data"]["frames"] == 180  # 300 - the first second
+    assert data["rms_residual_mm"] < 2.5
+    assert data["median_joint_error_deg"] is None  # no ground truth on recordings
+
+
+def test_missing_data_path_is_a_clear_error(capsys, tmp_path):
+    assert main(["eval-ik", "--data", str(tmp_path / "nope.trc")]) == 1
+    assert "no such file" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("n", ["-3"])
+def test_negative_frame_count(capsys, n):
+    assert main(["eval-ik", "--synthetic", n]) == 2
