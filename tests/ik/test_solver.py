@@ -67,7 +67,8 @@ def test_missing_markers_are_solved_around(right_sequence):
     x[[3, 9, 17]] = np.nan  # thumb tip, middle tip, one triad marker
     res = solver.solve(x, warm=False)
     assert res.ok
-    assert not res.visible[[3, 9, 17]].any() and res.marker_errors_mm[[3, 9, 17]].tolist() == [0] * 3
+    assert not res.visible[[3, 9, 17]].any()
+    assert res.marker_errors_mm[[3, 9, 17]].tolist() == [0] * 3
     assert np.isfinite(res.joint_angles_rad).all()
     assert res.residual_mm < 1.5
 
