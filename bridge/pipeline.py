@@ -16,6 +16,7 @@ every hand ``lost`` and counts as ``unit_suspect``.
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -109,6 +110,15 @@ class Pipeline:
         self.markerset = markerset or default_markerset()
         self._sources: dict[str, _SourceHands] = {}
 
+    def ik_totals(self) -> tuple[int, int]:
+        """(IK solves, ns spent in them) over every hand of every source since start."""
+        solves = busy = 0
+        for hands in self._sources.values():
+            for ik in hands.iks.values():
+                solves += getattr(ik, "solves", 0)
+                busy += getattr(ik, "busy_ns", 0)
+        return solves, busy
+
     def reset(self, source_id: str) -> None:
         """Forget one source's tracks (its publisher restarted)."""
         if source_id in self._sources:
@@ -188,6 +198,9 @@ class PinocchioIK:
         self._ik = ik
         self.solver = ik.IKSolver(ik.HandModel.build(cal, side=side))
         self._warm = False
+        self.busy_ns = 0
+        """Time spent in check since start, ns (for the status)."""
+        self.solves = 0
 
     def check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
         """Solve; plausible when the solve passes ``bridge.ik.is_plausible``.
@@ -196,6 +209,14 @@ class PinocchioIK:
         keeps the last good one (state ``too_few_markers``). A rejected labeling does not
         become the next warm start: the previous one is restored.
         """
+        t0 = time.perf_counter_ns()
+        try:
+            return self._check(markers_mm)
+        finally:
+            self.busy_ns += time.perf_counter_ns() - t0
+            self.solves += 1
+
+    def _check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
         prev = self.solver.q if self._warm else None
         res = self.solver.solve(markers_mm, warm=True)
         if not res.ok and str(res.reason).startswith("too_few_markers"):

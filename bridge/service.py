@@ -232,7 +232,11 @@ class BridgeService:
         with self._lock:
             out = asdict(self.counters)
             out["dropped"] = self.counters.skipped
+        solves, ik_ns = self.pipeline.ik_totals()
+        published = max(out["published"], 1)
         out.update(
+            ik_solves=solves, ik_ms_per_frame=ik_ns * 1e-6 / published,
+            ik_ms_per_solve=ik_ns * 1e-6 / max(solves, 1),
             latency_ms_p50=self.latency_ms(50), latency_ms_p90=self.latency_ms(90),
             latency_ms_p99=self.latency_ms(99), sources=list(self._sources),
             models=list(self.models), calibration=self.settings.calibration or "default",
