@@ -448,6 +448,9 @@ def run(args: argparse.Namespace) -> int:
     except BridgeConflict as exc:
         log.error("%s", exc)
         return 3
+    except zenoh.ZError as exc:  # e.g. the endpoint is taken by another bridge
+        log.error("cannot open the Zenoh session (%s): %s", getattr(args, "listen", ""), exc)
+        return 3
     try:
         stop.wait(timeout=args.seconds) if getattr(args, "seconds", None) else _wait(stop)
     finally:

@@ -55,6 +55,19 @@ def test_serve_shuts_down_cleanly_on_a_signal(free_port, sig):
             proc.kill()
 
 
+@needs_models
+def test_a_second_serve_on_a_taken_endpoint_exits_3(free_port, reference_labeler):
+    from bridge.service import BridgeService
+    from bridge.settings import BridgeSettings
+
+    endpoint = f"tcp/127.0.0.1:{free_port}"
+    with BridgeService(BridgeSettings(ik=False), loopback_config(listen=[endpoint]),
+                       reference_labeler.label):
+        proc = subprocess.run(cli("serve", "--listen", endpoint, "--no-ik", "--bridge-id", "b2"),
+                              capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 3 and "cannot open" in proc.stderr
+
+
 def test_serve_rejects_bad_settings_before_loading_anything(tmp_path):
     bad = tmp_path / "bridge.json"
     bad.write_text(json.dumps({"queue_sise": 2}))
