@@ -158,6 +158,19 @@ class Labeler:
             self._palmp(work)
         return [self._result(c, len(p)) for c, p in zip(prepared, clouds)]
 
+    def side_of(self, points_mm: np.ndarray, method: str = "pca") -> tuple[str, float]:
+        """Which hand a cloud (N, 3) mm is, from geometry alone: the cloud is labeled as a
+        right hand and as a left hand (mirrored) in one batch and the side whose labeling fits
+        better wins. Returns (side, margin): margin = worse / better RMS matching distance,
+        1.0 when undecided (fewer than MIN_POINTS points)."""
+        right, left = self.label_many([points_mm, points_mm], method, ["right", "left"])
+        n = max(int((right.labels >= 0).sum()), 1)
+        rms_r, rms_l = np.sqrt(right.cost_mm2 / n), np.sqrt(left.cost_mm2 / n)
+        if not (np.isfinite(rms_r) and np.isfinite(rms_l)):
+            return "right", 1.0
+        side = "right" if rms_r <= rms_l else "left"
+        return side, float(max(rms_r, rms_l) / max(min(rms_r, rms_l), 1e-9))
+
     # -- stages ---------------------------------------------------------------------------
     def _multi(self, clouds: list[_Cloud]) -> None:
         n = len(self.multi_directions)

@@ -111,3 +111,13 @@ def test_missing_or_foreign_models_are_refused(tmp_path):
         (tmp_path / f.with_suffix(".json").name).write_text(json.dumps(card))
     with pytest.raises(ModelError, match="marker set 'other'"):
         Labeler.from_models(tmp_path)
+
+
+def test_side_of_tells_left_from_right_by_geometry(labeler, demo_frames):
+    rng = np.random.default_rng(4)
+    for side in ("left", "right"):
+        for f in demo_frames[side][::60]:
+            pts, _ = unlabeled_cloud(f, 1, rng)
+            got, margin = labeler.side_of(pts)
+            assert got == side and margin > 1.0
+    assert labeler.side_of(np.zeros((2, 3))) == ("right", 1.0)
