@@ -147,16 +147,17 @@ class _ShapeStats:
         self.mean = np.zeros((n, n))
         self.var = np.zeros((n, n))
         self.horizon = horizon
+        self._off_diagonal = ~np.eye(n, dtype=bool)
 
     def update(self, markers: np.ndarray) -> None:
+        """Add one frame's labeled markers (M, 3) mm, NaN where not seen."""
         seen = np.isfinite(markers[:, 0])
-        d = _pairwise(markers)
         both = seen[:, None] & seen[None, :]
-        np.fill_diagonal(both, False)
-        self.count[both] += 1.0
-        alpha = np.zeros_like(self.mean)
-        alpha[both] = 1.0 / np.minimum(self.count[both], self.horizon)
-        delta = np.where(both, d - self.mean, 0.0)
+        both &= self._off_diagonal
+        d = _pairwise(np.where(seen[:, None], markers, 0.0))
+        self.count += both
+        alpha = both / np.minimum(np.maximum(self.count, 1.0), self.horizon)
+        delta = (d - self.mean) * both
         self.mean += alpha * delta
         self.var = (1.0 - alpha) * (self.var + alpha * delta * delta)
 
