@@ -314,7 +314,10 @@ class HandTracker:
                                         calls, payload)
                 if best is None or cost < best[0]:
                     best = (cost, labels, res.method, payload)
-        assert best is not None
+        if best is None:  # too few points for the CNN, too few carried labels to track
+            self.reset()
+            return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
+                               "too_few_markers", "tracking", 0, calls, None)
         _, labels, method, payload = best
         self.reset()
         return TrackResult(labels, self._markers(labels, pts), "implausible", method,

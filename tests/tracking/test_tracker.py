@@ -237,3 +237,12 @@ def test_a_rejected_swap_is_repaired_from_the_marker_errors_without_the_cnn(
         _, (res,) = run(tracker, truth_labeler, frames[f:f + 1], rng, t0=f * DT_NS)
         assert np.array_equal(res.labels, truth_labeler.truth)
         assert res.state == "tracked" and res.cnn_calls == 0
+
+
+def test_a_tracked_hand_down_to_three_points_is_too_few_not_an_error(truth_labeler,
+                                                                      demo_frames):
+    frames = demo_frames["right"][:3].copy()
+    frames[2, 3:] = np.nan
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    _, results = run(tracker, truth_labeler, frames, np.random.default_rng(14))
+    assert results[2].state == "too_few_markers" and len(truth_labeler.calls) == 1
