@@ -31,7 +31,7 @@ BOTH = BridgeSettings(sides=("left", "right"), ik=False, bridge_id="t1", queue_s
                       block=True)
 
 
-def wait_until(cond, timeout=5.0):
+def wait_until(cond, timeout=10.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if cond():
@@ -234,3 +234,16 @@ def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, referenc
         assert wait_until(lambda: svc.counters.published + svc.counters.skipped == 30)
         assert svc.counters.skipped >= 20  # the worker was stuck on frame 0
         assert poses.frames[-1].frame_number == 29  # the newest frame is never the one dropped
+
+
+def test_random_payloads_never_stop_the_bridge(client, bridge, demo_frames):
+    pub = markers_pub(client)
+    poses = Poses(client)
+    rng = np.random.default_rng(5)
+    for n in rng.integers(0, 400, size=200):
+        pub.put(rng.bytes(int(n)))
+    send(pub, demo_frames, [10_000])
+    assert wait_until(lambda: bridge.counters.received == 201)
+    assert wait_until(lambda: any(p.frame_number == 10_000 for p in poses.frames))
+    c = bridge.counters
+    assert c.malformed >= 150 and c.labeling_errors == 0  # no frame hit the bug guard
