@@ -1,12 +1,13 @@
 """Split one unlabeled cloud (N, 3) mm into hands, and tell a left hand from a right one.
 
 Hands already tracked claim the points within ``track_gate_mm`` of their markers (predicted or
-last seen). The remaining points are grouped by single linkage: two points within ``link_mm``
-are in the same group (within one han2018 hand the longest link needed is 58 mm; two hands
-closer than that would merge, so a group with far more points than one hand is cut in two by
-2-means). The largest groups of at least ``min_points`` are the hands; the other groups (a
-fingertip whose neighbours are occluded) join the nearest hand within ``attach_mm``; the rest
-(far ghosts) join none.
+last seen); one that claims fewer than ``min_points`` is searched for again like a new hand.
+The remaining points are grouped by single linkage: two points within ``link_mm`` are in the
+same group (within one han2018 hand the longest link needed is 58 mm; two hands closer than
+that would merge, so a group with far more points than one hand is cut in two by 2-means).
+The largest groups of at least ``min_points`` are the hands; the other groups (a fingertip
+whose neighbours are occluded) join the nearest hand within ``attach_mm``; the rest (far
+ghosts) join none.
 
 Why not the back-of-hand triads: on han2018 User 4 the best triad candidate among one hand's 19
 markers is the real triad in only 13-19 % of frames (many finger triangles match the template
@@ -167,8 +168,12 @@ class HandSplitter:
             near = dist <= cfg.track_gate_mm
             owner[near] = which[near]
             for h, side in enumerate(tracked):
-                out[side] = HandCluster(side, np.flatnonzero(owner == h), False)
-        lost = [s for s in cfg.sides if s not in tracked]
+                mine = np.flatnonzero(owner == h)
+                if len(mine) >= cfg.min_points:
+                    out[side] = HandCluster(side, mine, False)
+                else:  # the hand jumped away from its track: find it again this frame
+                    owner[mine] = -1
+        lost = [s for s in cfg.sides if s not in out]
         free = np.flatnonzero(owner < 0)
         if lost and len(free) >= cfg.min_points:
             groups = self._groups(points[free], len(lost))

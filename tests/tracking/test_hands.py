@@ -126,3 +126,12 @@ def test_mirrored_right_hand_reads_as_left(markerset, demo_frames):
 def test_bad_split_config_is_rejected(kwargs):
     with pytest.raises(TrackerConfigError):
         SplitConfig(**kwargs)
+
+
+def test_hands_that_jumped_away_from_their_tracks_are_found_again_at_once(demo_frames):
+    pts, truth = two_hands(demo_frames, 0, np.random.default_rng(6))
+    anchors = {"left": demo_frames["left"][0] + 500.0, "right": demo_frames["right"][0] + 500.0}
+    hands = HandSplitter(BOTH).split(pts, anchors)
+    assert sorted(hands) == ["left", "right"] and all(c.new for c in hands.values())
+    for side in ("left", "right"):
+        assert np.all(truth[hands[side].indices] == side)
