@@ -1,8 +1,8 @@
-"""``handbridge demo [--seconds N]``: publisher, bridge and a live view on loopback, one process.
+"""``handbridge demo [--seconds N]``: publisher, bridge and a live view on loopback.
 
 Replays the shipped two-hand recording (han2018 User 4, 120 Hz, looped, with occlusion bursts)
-through a bridge on a free 127.0.0.1 port with the shipped models and that user's IK
-calibration, and shows a terminal view
+through a bridge (``handbridge serve`` as a child process) on a free 127.0.0.1 port with the
+shipped models and that user's IK calibration, and shows a terminal view
 twice a second: rate, end-to-end and bridge latency, labeling accuracy against the replayed
 ground truth, and each hand's state. ``--seconds N`` ends it after N seconds with a summary
 (default 20; 0 runs until Ctrl-C). Nothing else needs to run, nothing leaves the machine.
@@ -11,23 +11,27 @@ ground truth, and each hand's state. ``--seconds N`` ends it after N seconds wit
 from __future__ import annotations
 
 import argparse
+import signal
+import subprocess
 import sys
+import tempfile
 import threading
 import time
 from importlib import resources
 from pathlib import Path
+from typing import IO
 
 import zenoh
 
 from .errors import HandbridgeError
 from .evaluation.monitor import MonitorSummary, PoseMonitor
+from .evaluation.pipeline_bench import query_counters, wait_for_bridge
 from .publisher import run_publisher
-from .service import BridgeService, build_service
-from .settings import BridgeSettings
 from .sources import ReplayConfig, ReplaySource
 from .zenoh_config import free_tcp_port, loopback_config
 
 SOURCE_ID = "demo"
+BRIDGE_ID = "demo"
 
 
 def demo_calibration() -> Path:
@@ -57,63 +61,104 @@ def _hands(monitor: PoseMonitor) -> str:
                      for h in frame.hands)
 
 
+def _start_bridge(endpoint: str, models_dir: str | None, log: IO[str]) -> subprocess.Popen:
+    """``handbridge serve`` for both hands on endpoint, as a child process."""
+    cmd = [sys.executable, "-m", "bridge.cli", "serve", "--listen", endpoint, "--bridge-id",
+           BRIDGE_ID, "--hands", "2", "--calibration", str(demo_calibration())]
+    if models_dir:
+        cmd += ["--models", models_dir]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True)
+
+
+def _stop_bridge(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
 def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
-             out=sys.stdout) -> MonitorSummary:
-    """Run the demo for `seconds` (0: until Ctrl-C); returns the final summary."""
+             out: IO[str] = sys.stdout) -> MonitorSummary:
+    """Run the demo for `seconds` (0: until Ctrl-C); returns the final summary.
+
+    The bridge runs as a child process (``handbridge serve``), so that its timing is not
+    shared with the publisher and the scoring view, which run here.
+    """
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    settings = BridgeSettings(bridge_id="demo", sides=("left", "right"), models_dir=models_dir,
-                              calibration=str(demo_calibration()))
-    service: BridgeService = build_service(settings, loopback_config(listen=[endpoint]))
     source = ReplaySource.from_paths(demo_recordings(),
                                      ReplayConfig(loop=True, occlusion_bursts=True))
     stop = threading.Event()
     interactive = out.isatty()
-    with service, zenoh.open(loopback_config(connect=[endpoint])) as session:
-        monitor = PoseMonitor(session, SOURCE_ID)
-        pub = threading.Thread(
-            target=run_publisher, name="demo-publisher",
-            args=(session, source, SOURCE_ID, rate),
-            kwargs={"truth": True, "stop": stop, "wait_for_subscriber_s": 5.0}, daemon=True,
-        )
-        print(f"handbridge demo: {' + '.join(p.name for p in demo_recordings())} at {rate:g} Hz "
-              f"with occlusion bursts, bridge on {endpoint}"
-              + (f", {seconds:g} s" if seconds else ", Ctrl-C to stop"), file=out, flush=True)
-        pub.start()
-        t0 = time.monotonic()
+    with tempfile.TemporaryFile("w+") as log:
+        bridge = _start_bridge(endpoint, models_dir, log)
         try:
-            while not seconds or time.monotonic() - t0 < seconds:
-                time.sleep(0.5)
-                line = _line(monitor.summary(), time.monotonic() - t0, _hands(monitor))
-                print(("\r" + line + "\x1b[K") if interactive else line, end="" if interactive
-                      else "\n", file=out, flush=True)
-        except KeyboardInterrupt:
-            pass
-        stop.set()
-        pub.join(timeout=5.0)
-        time.sleep(0.2)
-        summary = monitor.summary()
-        elapsed = time.monotonic() - t0
-        monitor.close()
-        counters = service.counters_dict()
+            with zenoh.open(loopback_config(connect=[endpoint])) as session:
+                try:
+                    wait_for_bridge(session, BRIDGE_ID, 120.0, bridge)
+                except RuntimeError as exc:
+                    log.seek(0)
+                    last = (log.read().strip().splitlines() or [""])[-1]
+                    raise HandbridgeError(f"{exc}: {last}") from None
+                summary, elapsed, counters = _show(session, source, rate, seconds, stop, out,
+                                                   interactive, endpoint)
+        finally:
+            stop.set()
+            _stop_bridge(bridge)
     if interactive:
         print(file=out)
     print(_summary_text(summary, elapsed, counters), file=out, flush=True)
     return summary
 
 
+def _show(session: zenoh.Session, source: ReplaySource, rate: float, seconds: float,
+          stop: threading.Event, out: IO[str], interactive: bool, endpoint: str
+          ) -> tuple[MonitorSummary, float, dict]:
+    """Publish and show until the time is up (or Ctrl-C); the summary and the bridge counters."""
+    monitor = PoseMonitor(session, SOURCE_ID)
+    pub = threading.Thread(
+        target=run_publisher, name="demo-publisher", args=(session, source, SOURCE_ID, rate),
+        kwargs={"truth": True, "stop": stop, "wait_for_subscriber_s": 5.0}, daemon=True,
+    )
+    print(f"handbridge demo: {' + '.join(p.name for p in demo_recordings())} at {rate:g} Hz "
+          f"with occlusion bursts, bridge on {endpoint}"
+          + (f", {seconds:g} s" if seconds else ", Ctrl-C to stop"), file=out, flush=True)
+    pub.start()
+    t0 = time.monotonic()
+    try:
+        while not seconds or time.monotonic() - t0 < seconds:
+            time.sleep(0.5)
+            line = _line(monitor.summary(), time.monotonic() - t0, _hands(monitor))
+            print(("\r" + line + "\x1b[K") if interactive else line,
+                  end="" if interactive else "\n", file=out, flush=True)
+    except KeyboardInterrupt:
+        pass
+    stop.set()
+    pub.join(timeout=5.0)
+    time.sleep(0.2)
+    summary, elapsed = monitor.summary(), time.monotonic() - t0
+    monitor.close()
+    return summary, elapsed, query_counters(session, BRIDGE_ID)
+
+
 def _summary_text(s: MonitorSummary, elapsed: float, counters: dict) -> str:
     states = ", ".join(f"{k} {v}" for k, v in sorted(s.states.items()))
+    bridge = (f"bridge dropped {counters.get('skipped', 0)}, malformed "
+              f"{counters.get('malformed', 0)}" if counters else "bridge counters unavailable")
+    accuracy = (f"{s.frames_correct} / {s.frames_scored} frames "
+                f"({100 * s.frame_label_accuracy:.2f} %)" if s.frames_scored else "-")
     return "\n".join([
         "summary",
         f"  pose frames      {s.frames_received} in {elapsed:.1f} s "
-        f"({s.frames_received / max(elapsed, 1e-9):.1f} Hz), bridge dropped "
-        f"{counters.get('skipped', 0)}, malformed {counters.get('malformed', 0)}",
-        f"  labels right     {s.frames_correct} / {s.frames_scored} frames "
-        f"({100 * s.frame_label_accuracy:.2f} %)" if s.frames_scored else "  labels right     -",
+        f"({s.frames_received / max(elapsed, 1e-9):.1f} Hz), {bridge}",
+        f"  labels right     {accuracy}",
         f"  end to end       p50 {s.e2e_ms_p50:.2f} ms, p99 {s.e2e_ms_p99:.2f} ms",
         f"  bridge per frame tracking p50 {s.bridge_ms_p50_tracking:.2f} ms, relabel p50 "
         f"{s.bridge_ms_p50_relabel:.2f} ms, all p99 {s.bridge_ms_p99:.2f} ms",
-        f"  CNN calls        {counters.get('relabels', 0)}; hand states: {states}",
+        f"  hand states      {states}"
+        + (f"; CNN calls {counters['relabels']}" if "relabels" in counters else ""),
     ])
 
 
