@@ -65,7 +65,8 @@ _LAZY = {
     "check_plausibility": ".plausibility",
     "Plausibility": ".plausibility",
     "PLAUSIBLE_RMS_MM": ".plausibility",
-    "PLAUSIBLE_MAX_MM": ".plausibility",
+    "PLAUSIBLE_MAX_SIGMA": ".plausibility",
+    "MARKER_SIGMA_MM": ".plausibility",
 }
 
 __all__ = ["FINGERS", "JOINTS", "JOINT_GROUPS", "JOINT_NAMES", "JointSpec", *sorted(_LAZY)]

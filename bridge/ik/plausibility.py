@@ -1,51 +1,98 @@
 """Is a labeling kinematically possible? The IK residual decides.
 
 A labeling is plausible when the hand model, within its joint limits, reproduces the labeled
-markers: the RMS marker residual stays under ``PLAUSIBLE_RMS_MM`` and no single marker is off
-by more than ``PLAUSIBLE_MAX_MM``. Swapped labels (two fingertips exchanged, a thumb marker
-given to a finger) force the model into a pose it cannot reach and leave a large error on the
-swapped markers. The thresholds were chosen on han2018 Users 1-3 (training users; User 4 is
-held out), see docs/ik.md for the distributions and the detection and false-flag rates.
+markers: the RMS marker residual stays under ``PLAUSIBLE_RMS_MM`` and no marker is off by more
+than ``PLAUSIBLE_MAX_SIGMA`` times its usual residual (``MARKER_SIGMA_MM``: a fingertip is
+fitted to about 1.5 mm, a knuckle marker to about 3 mm, so a 6 mm error means more on a tip).
+Swapped labels (two fingertips exchanged, a thumb marker given to a finger) force the model
+into a pose that cannot reproduce them and leave a large error on the swapped markers.
+
+The numbers come from han2018 Users 1-3 (training users; User 4 is held out): the per-marker
+RMS residuals after per-recording calibration, and the thresholds at about 1 % flagged true
+labelings. docs/ik.md gives the detection and false-flag rates and their limits: adjacent
+fingertips in a curled hand are about 15-25 mm apart, and a swap of those is often within
+reach of a 2-DoF MCP, so a residual test alone catches about 90-93 % of random fingertip
+swaps on this data.
 """
 
 from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
+
 from .solver import IKResult
 
 PLAUSIBLE_RMS_MM = 6.0
 """Largest RMS marker residual (mm) of a plausible labeling."""
-PLAUSIBLE_MAX_MM = 11.0
-"""Largest single-marker residual (mm) of a plausible labeling."""
+PLAUSIBLE_MAX_SIGMA = 4.5
+"""Largest error of any one marker, in units of that marker's ``MARKER_SIGMA_MM``."""
+MARKER_SIGMA_MM: dict[str, float] = {
+    "ThumbCMC": 2.77, "ThumbMCP": 2.47, "ThumbIP": 2.52, "ThumbTip": 1.72,
+    "IndexMCP": 2.96, "IndexPIP": 2.48, "IndexTip": 1.90,
+    "MiddleMCP": 2.86, "MiddlePIP": 2.29, "MiddleTip": 1.45,
+    "RingMCP": 2.84, "RingPIP": 2.24, "RingTip": 1.37,
+    "PinkyMCP": 3.39, "PinkyPIP": 2.49, "PinkyTip": 1.50,
+    "BackHand1": 3.04, "BackHand2": 2.71, "BackHand3": 2.84,
+}
+"""RMS residual of each han19 marker after calibration, mm (han2018 Users 1-3, 13,000 frames)."""
+DEFAULT_SIGMA_MM = 2.5
+"""The usual residual of a marker not in ``MARKER_SIGMA_MM`` (another marker set), mm."""
+
+_HAN19_ORDER = tuple(MARKER_SIGMA_MM)
+
+
+def marker_sigma_mm(names: tuple[str, ...] | list[str]) -> np.ndarray:
+    """The usual residual (mm) of each named marker, ``DEFAULT_SIGMA_MM`` for unknown names."""
+    return np.array([MARKER_SIGMA_MM.get(n, DEFAULT_SIGMA_MM) for n in names])
+
+
+_HAN19_SIGMA = marker_sigma_mm(_HAN19_ORDER)
 
 
 class Plausibility(NamedTuple):
-    """The verdict and the numbers behind it (mm)."""
+    """The verdict and the numbers behind it."""
 
     ok: bool
     reason: str
     """Empty when plausible; otherwise which test failed, with the numbers."""
     rms_mm: float
     max_mm: float
+    """The largest single-marker error, mm."""
+    max_sigma: float
+    """The largest single-marker error in units of its usual residual."""
 
 
 def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
-                       max_mm: float = PLAUSIBLE_MAX_MM) -> Plausibility:
-    """Judge an IK result; an unsolved result (ok False) is never plausible."""
-    worst = float(result.marker_errors_mm.max()) if len(result.marker_errors_mm) else 0.0
+                       max_sigma: float = PLAUSIBLE_MAX_SIGMA,
+                       sigma_mm: np.ndarray | None = None) -> Plausibility:
+    """Judge an IK result; an unsolved result (ok False) is never plausible.
+
+    sigma_mm: (M,) usual residual per marker; default: the han19 table when M is 19, else
+    ``DEFAULT_SIGMA_MM`` for every marker.
+    """
+    err = np.asarray(result.marker_errors_mm, dtype=np.float64)
+    if sigma_mm is None:
+        sigma_mm = _HAN19_SIGMA if len(err) == len(_HAN19_SIGMA) else DEFAULT_SIGMA_MM
+    scores = err / sigma_mm
+    worst = int(np.argmax(scores)) if len(err) else 0
+    worst_mm = float(err[worst]) if len(err) else 0.0
+    worst_sigma = float(scores[worst]) if len(err) else 0.0
+
+    def verdict(ok: bool, reason: str) -> Plausibility:
+        return Plausibility(ok, reason, float(result.residual_mm), worst_mm, worst_sigma)
+
     if not result.ok:
-        return Plausibility(False, f"not solved: {result.reason}", result.residual_mm, worst)
+        return verdict(False, f"not solved: {result.reason}")
     if result.residual_mm > rms_mm:
-        return Plausibility(False, f"rms residual {result.residual_mm:.1f} mm > {rms_mm:.1f} mm",
-                            result.residual_mm, worst)
-    if worst > max_mm:
-        return Plausibility(False, f"a marker is off by {worst:.1f} mm > {max_mm:.1f} mm",
-                            result.residual_mm, worst)
-    return Plausibility(True, "", result.residual_mm, worst)
+        return verdict(False, f"rms residual {result.residual_mm:.1f} mm > {rms_mm:.1f} mm")
+    if worst_sigma > max_sigma:
+        return verdict(False, f"marker {worst} is off by {worst_mm:.1f} mm = "
+                              f"{worst_sigma:.1f} sigma > {max_sigma:.1f}")
+    return verdict(True, "")
 
 
 def is_plausible(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
-                 max_mm: float = PLAUSIBLE_MAX_MM) -> bool:
+                 max_sigma: float = PLAUSIBLE_MAX_SIGMA) -> bool:
     """True when the labeling behind an IK result is kinematically possible."""
-    return check_plausibility(result, rms_mm, max_mm).ok
+    return check_plausibility(result, rms_mm, max_sigma).ok

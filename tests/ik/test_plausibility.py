@@ -30,4 +30,11 @@ def test_unsolved_results_are_never_plausible(default_model):
 def test_the_reason_names_the_failed_test(right_sequence):
     res = IKSolver(right_sequence.truth).solve(right_sequence.markers_mm[0])
     assert check_plausibility(res, rms_mm=1e-3).reason.startswith("rms residual")
-    assert check_plausibility(res, max_mm=1e-3).reason.startswith("a marker is off")
+    assert check_plausibility(res, max_sigma=1e-3).reason.startswith("marker ")
+
+
+def test_sigma_table_follows_the_han19_order():
+    from bridge.ik import MARKER_SIGMA_MM
+    from bridge.markerset import default_markerset
+
+    assert tuple(MARKER_SIGMA_MM) == default_markerset().names
