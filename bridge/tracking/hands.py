@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.sparse.csgraph import connected_components
+from scipy.spatial.distance import cdist
 
 from ..errors import TrackerConfigError
 
@@ -114,8 +115,7 @@ def _nearest(points: np.ndarray, anchors: list[np.ndarray]) -> tuple[np.ndarray,
     for h, a in enumerate(anchors):
         if len(a) == 0:
             continue
-        diff = points[:, None, :] - a[None, :, :]
-        d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff).min(axis=1))
+        d = cdist(points, a).min(axis=1)
         closer = d < best
         best[closer], which[closer] = d[closer], h
     return which, best
@@ -123,8 +123,7 @@ def _nearest(points: np.ndarray, anchors: list[np.ndarray]) -> tuple[np.ndarray,
 
 def _two_means(points: np.ndarray, iterations: int = 10) -> np.ndarray:
     """(N,) 0/1: a 2-means cut of points, seeded by the two points farthest apart."""
-    diff = points[:, None, :] - points[None, :, :]
-    d = np.einsum("ijk,ijk->ij", diff, diff)
+    d = cdist(points, points, "sqeuclidean")
     i, j = np.unravel_index(int(np.argmax(d)), d.shape)
     centres = points[[i, j]].astype(float)
     part = np.zeros(len(points), dtype=np.int64)
@@ -186,8 +185,7 @@ class HandSplitter:
     def _groups(self, pts: np.ndarray, wanted: int) -> list[np.ndarray]:
         """Up to `wanted` hands among pts, as index arrays, largest first."""
         cfg = self.config
-        diff = pts[:, None, :] - pts[None, :, :]
-        d2 = np.einsum("ijk,ijk->ij", diff, diff)
+        d2 = cdist(pts, pts, "sqeuclidean")
         _, comp = connected_components(d2 <= cfg.link_mm**2, directed=False)
         members = [np.flatnonzero(comp == c) for c in range(comp.max() + 1)]
         members.sort(key=len, reverse=True)

@@ -26,6 +26,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from scipy.spatial.distance import cdist
 
 from ..errors import TrackerConfigError
 
@@ -171,13 +172,13 @@ class _ShapeStats:
 
 
 def _pairwise(p: np.ndarray) -> np.ndarray:
-    diff = p[:, None, :] - p[None, :, :]
-    return np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    """(K, K) distances between the rows of p (K, 3), mm."""
+    return cdist(p, p)
 
 
 def _sq_dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    diff = a[:, None, :] - b[None, :, :]
-    return np.einsum("ijk,ijk->ij", diff, diff)
+    """(A, B) squared distances between the rows of a and b, mm^2."""
+    return cdist(a, b, "sqeuclidean")
 
 
 class HandTracker:
