@@ -192,10 +192,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``handbridge bench`` (exactly the documented interface)."""
     parser.add_argument("--data", nargs="+", metavar="PATH",
                         help="recordings: one per hand (default: the shipped demo)")
-    parser.add_argument("--rate", type=float, default=120.0, metavar="HZ")
-    parser.add_argument("--hands", type=int, choices=[1, 2], default=1)
-    parser.add_argument("--seconds", type=float, default=10.0, metavar="S")
-    parser.add_argument("--occlusion-bursts", action="store_true")
+    parser.add_argument("--rate", type=float, default=120.0, metavar="HZ",
+                        help="replay rate (default 120)")
+    parser.add_argument("--hands", type=int, choices=[1, 2], default=1,
+                        help="hands per frame (default 1)")
+    parser.add_argument("--seconds", type=float, default=10.0, metavar="S",
+                        help="length of the main run (default 10)")
+    parser.add_argument("--occlusion-bursts", action="store_true",
+                        help="hide random markers for 5-60 frames, 3 bursts a second a hand")
     parser.add_argument("--json", metavar="OUT", help="write the report here")
 
 
