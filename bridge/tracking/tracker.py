@@ -77,7 +77,9 @@ class TrackerConfig:
     again while it stays within the gate of where it was, for that many frames at most.
     min_points: a hand with fewer points that cannot be tracked is "too_few_markers" (the
     CNN is not asked). repair_markers: how many of the worst markers (by the check's marker
-    errors) a rejected tracked labeling may permute before relabeling (0 or 1: no repair).
+    errors) a rejected tracked labeling may permute before relabeling (0 or 1: no repair, the
+    default: on the demo recording the IK fits a swapped curled pinky better than the true one,
+    and the repair took 98.8 % of frames right down to 98.5 %).
     """
 
     gate_mm: float = 35.0
@@ -94,7 +96,7 @@ class TrackerConfig:
     ghost_gate_mm: float = 8.0
     ghost_recheck_frames: int = 30
     min_points: int = 4
-    repair_markers: int = 3
+    repair_markers: int = 0
 
     def __post_init__(self) -> None:
         for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):

@@ -227,8 +227,8 @@ def test_a_rejected_swap_is_repaired_from_the_marker_errors_without_the_cnn(
         return out
 
     truth_labeler.wrong = swap_tips
-    tracker = HandTracker(truth_labeler.label, "right", 19, check=check,
-                          marker_errors=lambda err: err)
+    tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(repair_markers=3),
+                          check=check, marker_errors=lambda err: err)
     rng = np.random.default_rng(13)
     run(tracker, truth_labeler, frames[:1], rng)
     truth_labeler.wrong = None
