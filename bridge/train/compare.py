@@ -50,15 +50,26 @@ def main() -> None:
     p.add_argument("--samples-per-epoch", type=int, default=40_000)
     p.add_argument("--out", type=Path, default=Path("runs/compare"))
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--latency-only", action="store_true",
+                   help="re-time the networks of an earlier run (e.g. on a quiet machine)")
     args = p.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     rows = []
     for name, arch in CANDIDATES.items():
+        run = args.out / name.replace(" ", "_")
+        if args.latency_only:
+            hist = json.loads((run / "history.json").read_text())
+            top = max(hist, key=lambda h: h["val_marker_accuracy"])
+            onnx_path = run / "onnx" / f"{args.method}.onnx"
+            params = json.loads(onnx_path.with_suffix(".json").read_text())["architecture"]
+            rows.append((name, params["parameters"], latency_ms(onnx_path, 1),
+                         latency_ms(onnx_path, 20), top["val_marker_accuracy"],
+                         top["val_frame_accuracy"]))
+            continue
         cfg = TrainConfig(method=args.method,
                           train_data=[str(DATA / f"User{i}") for i in (1, 2, 3)],
                           val_data=[str(DATA / "User4")], epochs=args.epochs,
                           samples_per_epoch=args.samples_per_epoch, **arch)
-        run = args.out / name.replace(" ", "_")
         print(f"== {name}", flush=True)
         best = train(cfg, run, threads=args.threads)
         onnx_path = export(best, run / "onnx", "python -m bridge.train.compare")
