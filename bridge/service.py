@@ -66,6 +66,7 @@ class Counters:
     unit_suspect: int = 0
     timestamps_backwards: int = 0
     labeling_errors: int = 0
+    sources_refused: int = 0
     dropped_points_non_finite: int = 0
     relabels: int = 0
     malformed_reasons: dict[str, int] = field(default_factory=dict)
@@ -323,6 +324,11 @@ class BridgeService:
         now = time.monotonic()
         prev = self._order.get(source)
         if prev is None:
+            if len(self._order) >= s.max_sources:
+                self._count("sources_refused")
+                self._warn.warning("sources", "frame from a new source %r refused: already %d "
+                                   "sources (max_sources)", source, len(self._order))
+                return False
             self._order[source] = _SourceOrder(frame_number, t_ns, now)
             self._sources.append(source)
             return True

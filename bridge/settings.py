@@ -14,6 +14,7 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "queue_size": 2,                # frames waiting for the worker; older ones are dropped
       "block": false,                 # publish poses with congestion control BLOCK, not DROP
       "max_points": 200,              # larger frames are malformed
+      "max_sources": 8,               # frames of further source ids are refused
       "min_extent_mm": 20.0,          # a cloud of >= 4 points spanning less is a unit error
       "reorder_window": 120,          # frame-number step back taken as a publisher restart
       "restart_gap_s": 0.5,           # silence after which any frame number starts afresh
@@ -60,6 +61,7 @@ class BridgeSettings:
     queue_size: int = 2
     block: bool = False
     max_points: int = 200
+    max_sources: int = 8
     min_extent_mm: float = 20.0
     reorder_window: int = 120
     restart_gap_s: float = 0.5
@@ -85,7 +87,8 @@ class BridgeSettings:
                 raise ServiceConfigError(
                     f"{name} must be one of {METHODS}, got {getattr(self, name)!r}"
                 )
-        for name in ("queue_size", "max_points", "reorder_window", "latency_window"):
+        for name in ("queue_size", "max_points", "max_sources", "reorder_window",
+                     "latency_window"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ServiceConfigError(f"{name} must be an integer >= 1, got {value!r}")

@@ -247,3 +247,18 @@ def test_random_payloads_never_stop_the_bridge(client, bridge, demo_frames):
     assert wait_until(lambda: any(p.frame_number == 10_000 for p in poses.frames))
     c = bridge.counters
     assert c.malformed >= 150 and c.labeling_errors == 0  # no frame hit the bug guard
+
+
+def test_sources_beyond_max_sources_are_refused_and_counted(endpoint, reference_labeler,
+                                                            demo_frames):
+    settings = BridgeSettings(sides=("left", "right"), ik=False, max_sources=2, block=True,
+                              queue_size=16)
+    with BridgeService(settings, loopback_config(listen=[endpoint]), reference_labeler.label) \
+            as svc, zenoh.open(loopback_config(connect=[endpoint])) as session:
+        poses = Poses(session)
+        for source in ("a", "b", "c"):
+            send(markers_pub(session, source), demo_frames, [0], source=source)
+        assert wait_until(lambda: svc.counters.received == 3)
+        assert wait_until(lambda: len(poses.frames) == 2)
+        assert svc.counters.sources_refused == 1
+        assert sorted(p.source_id for p in poses.frames) == ["a", "b"]
