@@ -19,6 +19,8 @@ import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -109,6 +111,29 @@ class Pipeline:
         self.ik_factory = ik_factory
         self.markerset = markerset or default_markerset()
         self._sources: dict[str, _SourceHands] = {}
+        self._spare: _SourceHands | None = None
+
+    def warm_up(self) -> float:
+        """Build the first source's hands and run the labeler and IK once; seconds it took.
+
+        The first inference of an ONNX session and the first IK models cost a few hundred ms;
+        paid here (at start) they do not make the first frames of the first source late.
+        """
+        from .recordings import load_recording
+
+        t0 = time.perf_counter()
+        spare = _SourceHands(self.settings, self.label_fn, self.markerset, self.ik_factory)
+        for side in self.settings.sides:
+            path = resources.files("bridge").joinpath(f"data/demo_{side}.trc")
+            frame = load_recording(Path(str(path))).in_markerset(self.markerset)[0]
+            pts = frame[np.isfinite(frame[:, 0])]
+            for method in dict.fromkeys((self.settings.method, self.settings.retry_method)):
+                self.label_fn(pts, method=method, side=side, known=None)
+            if side in spare.iks:
+                spare.iks[side].check(frame)
+        spare.reset()
+        self._spare = spare
+        return time.perf_counter() - t0
 
     def ik_totals(self) -> tuple[int, int]:
         """(IK solves, ns spent in them) over every hand of every source since start."""
@@ -128,9 +153,12 @@ class Pipeline:
         """The PoseFrame for one decoded MarkerFrame (bridge_publish_ns left 0 for the caller)."""
         hands = self._sources.get(raw.source_id)
         if hands is None:
-            hands = self._sources[raw.source_id] = _SourceHands(
-                self.settings, self.label_fn, self.markerset, self.ik_factory
-            )
+            if self._spare is not None:
+                hands, self._spare = self._spare, None
+            else:
+                hands = _SourceHands(self.settings, self.label_fn, self.markerset,
+                                     self.ik_factory)
+            self._sources[raw.source_id] = hands
         info = FrameInfo()
         pts = raw.points_mm
         n_markers = len(self.markerset)

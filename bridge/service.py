@@ -102,13 +102,16 @@ class _SourceOrder:
 class BridgeService:
     """The bridge on one Zenoh session (see the module docstring).
 
-    label_fn: ``Labeler.label``; ik_factory: one HandIK per hand (None: no IK). ``start()``
-    opens everything, ``close()`` undeclares and closes; also a context manager.
+    label_fn: ``Labeler.label``; ik_factory: one HandIK per hand (None: no IK). warm_up: run
+    the labeler and IK once at start so that the first frames are not late. ``start()`` opens
+    everything, ``close()`` undeclares and closes; also a context manager.
     """
 
     def __init__(self, settings: BridgeSettings, zenoh_config: zenoh.Config, label_fn: LabelFn,
-                 ik_factory: IKFactory | None = None, models: tuple[str, ...] = ()) -> None:
+                 ik_factory: IKFactory | None = None, models: tuple[str, ...] = (),
+                 warm_up: bool = True) -> None:
         self.settings = settings
+        self.warm_up = warm_up
         self.zenoh_config = zenoh_config
         self.pipeline = Pipeline(settings, label_fn, ik_factory)
         self.models = models
@@ -150,6 +153,8 @@ class BridgeService:
             if others:
                 log.warning("other bridges are running: %s; if they serve the same sources, "
                             "clients get poses from each", ", ".join(sorted(others)))
+            if self.warm_up:
+                log.info("warm-up (models, IK) took %.2f s", self.pipeline.warm_up())
             self.started_unix_ns = time.time_ns()
             self._worker = threading.Thread(target=self._work, name="bridge-worker", daemon=True)
             self._worker.start()

@@ -97,3 +97,12 @@ def test_sources_are_tracked_apart(reference_labeler, demo_frames):
             got = pose.hands[0].marker_positions_m * 1e3
             np.testing.assert_allclose(got, pts, atol=1e-6)
     assert reference_labeler.calls == 2  # one full relabel per source, then tracking
+
+
+def test_warm_up_runs_labeler_and_prepares_the_first_source(reference_labeler, demo_frames):
+    pipe = Pipeline(BOTH, reference_labeler.label)
+    assert pipe.warm_up() >= 0 and reference_labeler.calls == 4  # 2 sides x palmp, multi
+    raw, _ = raw_frames(demo_frames, 1, np.random.default_rng(3))[0]
+    spare = pipe._spare
+    pipe.process(raw, 0)
+    assert pipe._spare is None and pipe._sources["t"] is spare

@@ -224,7 +224,7 @@ def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, referenc
         return reference_labeler.label(points_mm, **kwargs)
 
     settings = BridgeSettings(sides=("left", "right"), ik=False, queue_size=1)
-    with BridgeService(settings, loopback_config(listen=[endpoint]), slow) as svc, \
+    with BridgeService(settings, loopback_config(listen=[endpoint]), slow, warm_up=False) as svc, \
             zenoh.open(loopback_config(connect=[endpoint])) as session:
         poses = Poses(session)
         pub = markers_pub(session)
