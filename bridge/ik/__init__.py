@@ -40,7 +40,8 @@ Public API
 ``IKResult`` fields: ``joint_angles_rad`` (21,), ``wrist_position_m`` (3,),
 ``wrist_orientation_xyzw`` (4,), ``openxr_positions_m`` (26, 3), ``openxr_orientations_xyzw``
 (26, 4), ``residual_mm`` (RMS over the visible markers), ``marker_errors_mm`` (19,) (0 where
-not visible), ``visible`` (19,) bool, ``iterations``, ``ok``, ``reason``. Every array is finite:
+not visible), ``visible`` (19,) bool, ``iterations``, ``ok``, ``reason``, ``dip_tie_rad`` (4,).
+Every array is finite:
 when ``ok`` is False (too few markers, a diverged solve) the pose is the last good one (or the
 flat rest pose before any), and ``reason`` says why.
 
@@ -67,6 +68,7 @@ _LAZY = {
     "PLAUSIBLE_RMS_MM": ".plausibility",
     "PLAUSIBLE_MAX_SIGMA": ".plausibility",
     "MARKER_SIGMA_MM": ".plausibility",
+    "PLAUSIBLE_DIP_TIE_DEG": ".plausibility",
 }
 
 __all__ = ["FINGERS", "JOINTS", "JOINT_GROUPS", "JOINT_NAMES", "JointSpec", *sorted(_LAZY)]

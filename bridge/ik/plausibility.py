@@ -1,18 +1,18 @@
 """Is a labeling kinematically possible? The IK residual decides.
 
 A labeling is plausible when the hand model, within its joint limits, reproduces the labeled
-markers: the RMS marker residual stays under ``PLAUSIBLE_RMS_MM`` and no marker is off by more
-than ``PLAUSIBLE_MAX_SIGMA`` times its usual residual (``MARKER_SIGMA_MM``: a fingertip is
-fitted to about 1.5 mm, a knuckle marker to about 3 mm, so a 6 mm error means more on a tip).
-Swapped labels (two fingertips exchanged, a thumb marker given to a finger) force the model
-into a pose that cannot reproduce them and leave a large error on the swapped markers.
+markers without straining its soft terms: the RMS marker residual stays under
+``PLAUSIBLE_RMS_MM``, no DIP is pulled more than ``PLAUSIBLE_DIP_TIE_DEG`` off its tie to the
+PIP, and no marker is off by more than ``PLAUSIBLE_MAX_SIGMA`` times its usual residual
+(``MARKER_SIGMA_MM``: a fingertip is fitted to about 1.5 mm, a knuckle marker to about 3 mm,
+so a 6 mm error means more on a tip). Swapped labels (two fingertips exchanged, a thumb marker
+given to a finger) force the model into a pose that cannot reproduce them: a large error on
+the swapped markers, or a DIP bent hard against its tie.
 
 The numbers come from han2018 Users 1-3 (training users; User 4 is held out): the per-marker
-RMS residuals after per-recording calibration, and the thresholds at about 1 % flagged true
-labelings. docs/ik.md gives the detection and false-flag rates and their limits: adjacent
-fingertips in a curled hand are about 15-25 mm apart, and a swap of those is often within
-reach of a 2-DoF MCP, so a residual test alone catches about 90-93 % of random fingertip
-swaps on this data.
+RMS residuals after per-recording calibration, and thresholds that flag about 1 % of true
+labelings. docs/ik.md gives the detection and false-flag rates and their limits (adjacent
+fingertips of a curled hand, or a thumb tip pinching a fingertip, can be only 10-25 mm apart).
 """
 
 from __future__ import annotations
@@ -25,7 +25,10 @@ from .solver import IKResult
 
 PLAUSIBLE_RMS_MM = 6.0
 """Largest RMS marker residual (mm) of a plausible labeling."""
-PLAUSIBLE_MAX_SIGMA = 4.5
+PLAUSIBLE_DIP_TIE_DEG = 30.0
+"""Largest pull of a DIP off its soft tie to the PIP (``IKResult.dip_tie_rad``), degrees: the
+tie is part of the IK cost, and a swapped fingertip is often fitted by bending a DIP against it."""
+PLAUSIBLE_MAX_SIGMA = 5.0
 """Largest error of any one marker, in units of that marker's ``MARKER_SIGMA_MM``."""
 MARKER_SIGMA_MM: dict[str, float] = {
     "ThumbCMC": 2.77, "ThumbMCP": 2.47, "ThumbIP": 2.52, "ThumbTip": 1.72,
@@ -61,10 +64,13 @@ class Plausibility(NamedTuple):
     """The largest single-marker error, mm."""
     max_sigma: float
     """The largest single-marker error in units of its usual residual."""
+    dip_tie_deg: float
+    """The largest pull of a DIP off its tie, degrees."""
 
 
 def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
                        max_sigma: float = PLAUSIBLE_MAX_SIGMA,
+                       dip_tie_deg: float = PLAUSIBLE_DIP_TIE_DEG,
                        sigma_mm: np.ndarray | None = None) -> Plausibility:
     """Judge an IK result; an unsolved result (ok False) is never plausible.
 
@@ -79,8 +85,10 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
     worst_mm = float(err[worst]) if len(err) else 0.0
     worst_sigma = float(scores[worst]) if len(err) else 0.0
 
+    tie = float(np.degrees(np.abs(result.dip_tie_rad).max())) if len(result.dip_tie_rad) else 0.0
+
     def verdict(ok: bool, reason: str) -> Plausibility:
-        return Plausibility(ok, reason, float(result.residual_mm), worst_mm, worst_sigma)
+        return Plausibility(ok, reason, float(result.residual_mm), worst_mm, worst_sigma, tie)
 
     if not result.ok:
         return verdict(False, f"not solved: {result.reason}")
@@ -89,10 +97,13 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
     if worst_sigma > max_sigma:
         return verdict(False, f"marker {worst} is off by {worst_mm:.1f} mm = "
                               f"{worst_sigma:.1f} sigma > {max_sigma:.1f}")
+    if tie > dip_tie_deg:
+        return verdict(False, f"a DIP is {tie:.0f} deg off its tie to the PIP > {dip_tie_deg:.0f}")
     return verdict(True, "")
 
 
 def is_plausible(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
-                 max_sigma: float = PLAUSIBLE_MAX_SIGMA) -> bool:
+                 max_sigma: float = PLAUSIBLE_MAX_SIGMA,
+                 dip_tie_deg: float = PLAUSIBLE_DIP_TIE_DEG) -> bool:
     """True when the labeling behind an IK result is kinematically possible."""
-    return check_plausibility(result, rms_mm, max_sigma).ok
+    return check_plausibility(result, rms_mm, max_sigma, dip_tie_deg).ok

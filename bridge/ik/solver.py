@@ -99,6 +99,10 @@ class IKResult(NamedTuple):
     ok: bool
     reason: str
     """Empty when ok; else 'too_few_markers: ...' or 'diverged: ...'."""
+    dip_tie_rad: np.ndarray
+    """(4,) theta_DIP - 2/3 theta_PIP per finger (index..pinky), radians: how far the solve
+    had to pull each DIP off its soft tie (the tie's share of the IK residual); 0 for a finger
+    whose middle phalanx carries a marker in the marker set (its DIP is observed)."""
 
 
 @dataclass(frozen=True)
@@ -113,6 +117,9 @@ class IKConfig:
     """lambda: the marker error (m) that one unit of step costs; larger is slower but safer."""
     dip_tie_m_per_rad: float = 0.006
     """Weight of the DIP-PIP tie: 1 rad off the tie costs like this many metres of error."""
+    abduction_flexion_m_per_rad: float = 0.05
+    """Weight of the soft MCP abduction limit that closes as the MCP flexes: abduction beyond
+    limit * cos(flexion) costs like this many metres of marker error per radian."""
     min_palm_markers: int = 3
     """Palm markers (triad, MCPs, thumb CMC) needed to place the wrist."""
     diverged_mm: float = 60.0
@@ -151,6 +158,12 @@ class IKSolver:
         self._mirror = model.side == "left"
         self._damp = self.config.damping_m ** 2 * np.eye(self._nv)
         self._ties = self._dip_ties(model)
+        self._dip_idx = np.array([joint_index(f"{f}_dip_flexion") for f in FINGERS])
+        self._pip_idx = np.array([joint_index(f"{f}_pip_flexion") for f in FINGERS])
+        self._always_tied = np.array([len(mid) == 0 for _, _, mid in self._ties], dtype=float)
+        self._abd_v = np.array([6 + joint_index(f"{f}_mcp_abduction") for f in FINGERS])
+        self._flex_v = np.array([6 + joint_index(f"{f}_mcp_flexion") for f in FINGERS])
+        self._abd_limit = np.minimum(-self._lower[self._abd_v - 6], self._upper[self._abd_v - 6])
         self._q_rest = model.configuration(np.eye(3), np.zeros(3), np.zeros(21))
         self._q: np.ndarray | None = None
         self._plans: dict[bytes, _Plan] = {}
@@ -258,6 +271,32 @@ class IKSolver:
         self._plans[key] = plan
         return plan
 
+    def _abduction_flexion_prior(self, q: np.ndarray, a: np.ndarray, g: np.ndarray,
+                                 w: float) -> None:
+        """Soft wall: MCP abduction beyond its limit times cos(flexion) costs w per radian.
+
+        The abduction range closes as the MCP flexes (the collateral ligaments tighten;
+        Kapandji 2007): full range on a straight finger, none at 90 degrees. Inside the
+        range the term is zero, so it biases no pose that respects it.
+        """
+        ia, jf = self._abd_v, self._flex_v
+        abd, flex = q[ia + 1], q[jf + 1]
+        bent = (flex > 0) & (flex < np.pi / 2)
+        fc = np.clip(flex, 0.0, np.pi / 2)
+        over = np.abs(abd) - self._abd_limit * np.cos(fc)
+        active = over > 0
+        if not active.any():
+            return
+        r = w * over * active
+        ja = w * np.sign(abd) * active
+        jfl = w * self._abd_limit * np.sin(fc) * (active & bent)
+        a[ia, ia] += ja * ja
+        a[jf, jf] += jfl * jfl
+        a[ia, jf] += ja * jfl
+        a[jf, ia] += ja * jfl
+        g[ia] -= ja * r
+        g[jf] -= jfl * r
+
     def _iterate(self, q: np.ndarray, obs: np.ndarray, plan: _Plan,
                  max_it: int) -> tuple[np.ndarray, np.ndarray, int]:
         """Damped least squares from q; returns q, the final marker errors (K, 3) m, iterations."""
@@ -265,6 +304,7 @@ class IKSolver:
         fids, mask = plan.frame_ids, plan.mask
         normal, tie_ata = plan.normal, plan.tie_ata
         lo, hi, tol = self._lower, self._upper, self.config.tolerance_m
+        w_af = self.config.abduction_flexion_m_per_rad
         it = 0
         while True:
             pin.computeJointJacobians(m, d, q)
@@ -278,6 +318,8 @@ class IKSolver:
             a = jm.T @ jm + normal
             g = jm.T @ e.reshape(-1)
             g[6:] -= tie_ata @ q[7:]
+            if w_af:
+                self._abduction_flexion_prior(q, a, g, w_af)
             ang = q[7:]
             dq = _spd_solve(a, g)
             at_lo, at_hi = ang <= lo, ang >= hi
@@ -312,7 +354,9 @@ class IKSolver:
         if self._mirror:
             pos, quat = mirror_points(pos), mirror_quat_xyzw(quat)
             wrist_p, wrist_q = mirror_points(wrist_p), mirror_quat_xyzw(wrist_q)
-        return IKResult(q[7:].copy(), wrist_p, wrist_q, pos, quat, rms, err, vis, it, ok, reason)
+        angles = q[7:].copy()
+        tie = (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
+        return IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, ok, reason, tie)
 
     def _fail(self, vis: np.ndarray, reason: str) -> IKResult:
         return self._fallback._replace(ok=False, reason=reason, visible=vis, iterations=0,

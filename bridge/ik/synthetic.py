@@ -1,10 +1,12 @@
 """Synthetic hands for tests, the IK evaluation and the benchmark (seeded, numpy only).
 
 Poses are sampled within the joint limits: keyframes with every angle uniform in its range
-(the DIP at 2/3 of the PIP plus a uniform deviation of up to ``DIP_DEVIATION_DEG``, clipped
-to its limits) and a uniformly random wrist orientation, joined by smooth interpolation at
-120 Hz (angles cosine-eased, the wrist slerped), so that consecutive frames are what a warm
-start sees live. Markers are the model's, in mm, with Gaussian noise and missing markers.
+(finger abduction within its range times cos(MCP flexion), the solver's flexion-dependent
+abduction limit; the DIP at 2/3 of the PIP plus a uniform deviation of up to
+``DIP_DEVIATION_DEG``, clipped to its limits) and a uniformly random wrist orientation, joined
+by smooth interpolation at 120 Hz (angles cosine-eased, the wrist slerped), so that
+consecutive frames are what a warm start sees live. Markers are the model's, in mm, with
+Gaussian noise and missing markers.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from .calibration import Calibration
 from .hand_model import HandModel
-from .joints import DIP_PIP_RATIO, JOINT_GROUPS, JOINTS
+from .joints import DIP_PIP_RATIO, FINGERS, JOINT_GROUPS, JOINT_NAMES, JOINTS
 
 DIP_DEVIATION_DEG = 15.0
 _LOWER = np.array([j.lower_rad for j in JOINTS])
@@ -34,8 +36,15 @@ class Sequence(NamedTuple):
 
 
 def random_angles(rng: np.random.Generator, n: int) -> np.ndarray:
-    """(n, 21) joint angles uniform within the limits, DIPs tied to the PIPs (see module)."""
+    """(n, 21) joint angles uniform within the limits, DIPs tied to the PIPs (see module).
+
+    Finger MCP abduction is uniform within its limit times cos(MCP flexion) (the range closes
+    as the MCP flexes, as the solver's soft limit assumes).
+    """
     a = rng.uniform(_LOWER, _UPPER, size=(n, len(JOINTS)))
+    for f in FINGERS:
+        i_a, i_f = JOINT_NAMES.index(f"{f}_mcp_abduction"), JOINT_NAMES.index(f"{f}_mcp_flexion")
+        a[:, i_a] *= np.cos(np.clip(a[:, i_f], 0.0, np.pi / 2))
     dev = np.radians(DIP_DEVIATION_DEG)
     for i_dip, i_pip in zip(JOINT_GROUPS["dip"], JOINT_GROUPS["pip"]):
         a[:, i_dip] = DIP_PIP_RATIO * a[:, i_pip] + rng.uniform(-dev, dev, size=n)

@@ -38,3 +38,10 @@ def test_sigma_table_follows_the_han19_order():
     from bridge.markerset import default_markerset
 
     assert tuple(MARKER_SIGMA_MM) == default_markerset().names
+
+
+def test_a_dip_bent_hard_against_its_tie_is_implausible(right_sequence):
+    res = IKSolver(right_sequence.truth).solve(right_sequence.markers_mm[0])
+    bent = res._replace(dip_tie_rad=np.radians([0.0, 45.0, 0.0, 0.0]))
+    verdict = check_plausibility(bent)
+    assert not verdict.ok and "DIP" in verdict.reason and verdict.dip_tie_deg == 45.0

@@ -153,3 +153,17 @@ def test_left_hand_is_the_mirror_of_the_right():
     r_left = quat_xyzw_to_matrix(left.openxr_orientations_xyzw)
     np.testing.assert_allclose(r_left, MIRROR @ r_right @ MIRROR, atol=1e-9)
     assert np.allclose(np.linalg.det(r_left), 1.0)  # still right-handed frames
+
+
+def test_abduction_range_closes_as_the_mcp_flexes(right_sequence):
+    """A fist cannot spread: abduction beyond limit * cos(flexion) is resisted."""
+    from bridge.ik.solver import IKConfig
+
+    model = right_sequence.truth
+    i_a, i_f = JOINT_NAMES.index("middle_mcp_abduction"), JOINT_NAMES.index("middle_mcp_flexion")
+    angles = np.zeros(21)
+    angles[i_f], angles[i_a] = np.radians(85), np.radians(20)  # outside the closing range
+    x = model.marker_positions_mm(model.configuration(np.eye(3), np.zeros(3), angles))
+    free = IKSolver(model, IKConfig(abduction_flexion_m_per_rad=0.0)).solve(x, warm=False)
+    walled = IKSolver(model).solve(x, warm=False)
+    assert abs(walled.joint_angles_rad[i_a]) < abs(free.joint_angles_rad[i_a]) - np.radians(3)
