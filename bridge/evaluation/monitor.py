@@ -1,7 +1,8 @@
 """A subscriber that scores the bridge live: poses against the replay's ground truth, latency.
 
 It listens to the markers (for the points' positions), the truth (label and hand of each
-point) and the poses of one source. A pose frame is **correct** when, for every hand of the
+point) and the poses of one source, and scores a frame once all three have arrived (in any
+order: they come over different links). A pose frame is **correct** when, for every hand of the
 truth, the pose hand of the same side marks exactly the truth's visible markers as valid, each
 at the position of its point (within 0.01 mm; ghosts must stay unlabeled). Latency: end to end
 is the subscriber's wall clock at receipt minus the publisher's ``sent_timestamp_ns`` (one
@@ -85,6 +86,7 @@ class PoseMonitor:
         self._lock = threading.Lock()
         self._points: OrderedDict[int, np.ndarray] = OrderedDict()
         self._truth: OrderedDict[int, MarkerTruthOut] = OrderedDict()
+        self._poses: OrderedDict[int, PoseFrame] = OrderedDict()
         self.e2e_ns: list[int] = []
         self.bridge_ns: list[int] = []
         self.relabel: list[bool] = []
@@ -112,6 +114,7 @@ class PoseMonitor:
             self.states, self.received = {}, 0
             self._points.clear()
             self._truth.clear()
+            self._poses.clear()
 
     @staticmethod
     def _remember(store: OrderedDict, key: int, value: object) -> None:
@@ -126,6 +129,7 @@ class PoseMonitor:
             return
         with self._lock:
             self._remember(self._points, raw.frame_number, raw.points_mm)
+        self._score(raw.frame_number)
 
     def _on_truth(self, sample: zenoh.Sample) -> None:
         try:
@@ -134,6 +138,7 @@ class PoseMonitor:
             return
         with self._lock:
             self._remember(self._truth, truth.frame_number, truth)
+        self._score(truth.frame_number)
 
     def _on_poses(self, sample: zenoh.Sample) -> None:
         now = time.time_ns()
@@ -152,9 +157,19 @@ class PoseMonitor:
             self.relabel.append(relabel)
             for h in frame.hands:
                 self.states[h.state] = self.states.get(h.state, 0) + 1
-            pts = self._points.pop(frame.frame_number, None)
-            truth = self._truth.pop(frame.frame_number, None)
-        if pts is not None and truth is not None and len(truth.labels) == len(pts):
+            self._remember(self._poses, frame.frame_number, frame)
+        self._score(frame.frame_number)
+
+    def _score(self, frame_number: int) -> None:
+        """Score a frame once its points, truth and poses have all arrived (in any order)."""
+        with self._lock:
+            if not (frame_number in self._poses and frame_number in self._points
+                    and frame_number in self._truth):
+                return
+            frame = self._poses.pop(frame_number)
+            pts = self._points.pop(frame_number)
+            truth = self._truth.pop(frame_number)
+        if len(truth.labels) == len(pts):
             ok = frame_correct(pts, truth, frame)
             with self._lock:
                 self.correct.append(ok)
