@@ -28,7 +28,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial.distance import cdist
 
-from ..errors import TrackerConfigError
+from ..errors import InvalidFrame, TrackerConfigError
 
 SIDES = ("left", "right")
 SHAPE_REFRESH = 8
@@ -283,7 +283,7 @@ class HandTracker:
                 if pending.any() and n >= cfg.min_points:
                     res = self.label_fn(pts, method=cfg.method, side=self.side, known=carried)
                     calls += 1
-                    labels, method = _as_labels(res.labels, n), res.method
+                    labels, method = _as_labels(res.labels, n, self.n_labels), res.method
                     relabeled = int(((labels >= 0) & (carried < 0)).sum())
                     state = "relabeled" if relabeled else "tracked"
                     if not relabeled:
@@ -303,7 +303,7 @@ class HandTracker:
             for method in dict.fromkeys((cfg.method, cfg.retry_method)):
                 res = self.label_fn(pts, method=method, side=self.side, known=None)
                 calls += 1
-                labels = _as_labels(res.labels, n)
+                labels = _as_labels(res.labels, n, self.n_labels)
                 if carried_try is not None and np.array_equal(labels, carried_try[0]):
                     # the CNN from scratch agrees with tracking: two independent labelings
                     # outvote the check (a hand the calibration fits badly, not a swap)
@@ -478,8 +478,22 @@ def _shape_z2(w: np.ndarray, mu: np.ndarray, d: np.ndarray) -> np.ndarray:
     return np.where(n > 0, z2 / np.maximum(n, 1), 0.0)
 
 
-def _as_labels(labels: Any, n: int) -> np.ndarray:
-    out = np.asarray(labels, dtype=np.int64)
+def _as_labels(labels: Any, n: int, n_labels: int) -> np.ndarray:
+    """A labeler's answer, checked: (n,) ints in [-1, n_labels), else InvalidFrame.
+
+    A label given twice keeps its first point only (the others become -1).
+    """
+    out = np.array(labels, dtype=np.int64)
     if out.shape != (n,):
-        raise ValueError(f"labeler returned labels of shape {out.shape}, expected ({n},)")
+        raise InvalidFrame(f"labeler returned labels of shape {out.shape}, expected ({n},)")
+    if n and (out.min() < -1 or out.max() >= n_labels):
+        raise InvalidFrame(f"labeler returned labels outside [-1, {n_labels}): "
+                           f"[{out.min()}, {out.max()}]")
+    used = out >= 0
+    _, first = np.unique(out[used], return_index=True)
+    if len(first) < int(used.sum()):
+        idx = np.flatnonzero(used)
+        dup = np.ones(len(idx), dtype=bool)
+        dup[first] = False
+        out[idx[dup]] = -1
     return out

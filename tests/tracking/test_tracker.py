@@ -246,3 +246,16 @@ def test_a_tracked_hand_down_to_three_points_is_too_few_not_an_error(truth_label
     tracker = HandTracker(truth_labeler.label, "right", 19)
     _, results = run(tracker, truth_labeler, frames, np.random.default_rng(14))
     assert results[2].state == "too_few_markers" and len(truth_labeler.calls) == 1
+
+
+def test_a_labeler_answer_is_checked(truth_labeler, demo_frames):
+    from bridge.errors import InvalidFrame
+
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    truth_labeler.wrong = lambda labels, method: np.full_like(labels, 3)  # one label for all
+    _, (res,) = run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(15))
+    assert (res.labels == 3).sum() == 1 and (res.labels == -1).sum() == 18
+    truth_labeler.wrong = lambda labels, method: labels + 19  # out of range
+    tracker.reset()
+    with pytest.raises(InvalidFrame, match="outside"):
+        run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(15))
