@@ -163,6 +163,11 @@ class IKSolver:
         self._always_tied = np.array([len(mid) == 0 for _, _, mid in self._ties], dtype=float)
         self._abd_v = np.array([6 + joint_index(f"{f}_mcp_abduction") for f in FINGERS])
         self._flex_v = np.array([6 + joint_index(f"{f}_mcp_flexion") for f in FINGERS])
+        # the four abduction (flexion) angles are every 4th entry of q: basic slices are cheap
+        self._abd_q = slice(int(self._abd_v[0]) + 1, int(self._abd_v[-1]) + 2, 4)
+        self._flex_q = slice(int(self._flex_v[0]) + 1, int(self._flex_v[-1]) + 2, 4)
+        assert (np.arange(self._m.nq)[self._abd_q] == self._abd_v + 1).all()
+        assert (np.arange(self._m.nq)[self._flex_q] == self._flex_v + 1).all()
         self._abd_limit = np.minimum(-self._lower[self._abd_v - 6], self._upper[self._abd_v - 6])
         self._q_rest = model.configuration(np.eye(3), np.zeros(3), np.zeros(21))
         self._q: np.ndarray | None = None
@@ -223,7 +228,7 @@ class IKSolver:
             return self._fail(vis, f"too_few_markers: {plan.n_palm} palm markers visible, need "
                                    f"{self.config.min_palm_markers} to place the wrist")
         cold = not warm or self._q is None
-        if cold or plan.n_palm < len(self._palm_idx):
+        if cold or plan.n_palm <= 4:  # few palm markers: check they do not lie on a line
             r0, t0, spread = rigid_fit(plan.palm_local, x[plan.palm_idx])
             if spread < 0.05:
                 return self._fail(vis, "too_few_markers: the visible palm markers lie on a line")
@@ -266,7 +271,7 @@ class IKSolver:
             k=k, normal=normal, tie_ata=tie_ata, palm_idx=self._palm_idx[palm_vis],
             palm_local=self._palm_local[palm_vis], n_palm=int(palm_vis.sum()),
         )
-        if len(self._plans) > 256:
+        if len(self._plans) > 1024:
             self._plans.clear()
         self._plans[key] = plan
         return plan
@@ -279,14 +284,14 @@ class IKSolver:
         Kapandji 2007): full range on a straight finger, none at 90 degrees. Inside the
         range the term is zero, so it biases no pose that respects it.
         """
-        ia, jf = self._abd_v, self._flex_v
-        abd, flex = q[ia + 1], q[jf + 1]
-        bent = (flex > 0) & (flex < np.pi / 2)
+        abd, flex = q[self._abd_q], q[self._flex_q]
         fc = np.clip(flex, 0.0, np.pi / 2)
         over = np.abs(abd) - self._abd_limit * np.cos(fc)
         active = over > 0
         if not active.any():
             return
+        ia, jf = self._abd_v, self._flex_v
+        bent = (flex > 0) & (flex < np.pi / 2)
         r = w * over * active
         ja = w * np.sign(abd) * active
         jfl = w * self._abd_limit * np.sin(fc) * (active & bent)
