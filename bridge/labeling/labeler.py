@@ -90,7 +90,7 @@ class Labeler:
         multi_views: int = 20,
         rpa_axes: int = 10,
         triad_tol_mm: float = DEFAULT_TOL_MM,
-        triad_hypotheses: int = 2,
+        triad_hypotheses: int = 1,
         triad_sides_mm: tuple[float, float, float] | None = None,
         accept_rms_mm: float | None = None,
         seed: int = 0,
@@ -100,7 +100,8 @@ class Labeler:
         triad_sides_mm: the triad check (default sides: the marker set's; pass a user's
         calibrated ones). triad_hypotheses: PalmP views tried at most. accept_rms_mm: PalmP
         results whose RMS matching distance exceeds this also try Multi (None: only when no
-        triad is found)."""
+        triad is found).
+        """
         self.markerset = markerset or default_markerset()
         for m in models.values():
             if m.card.n_markers != len(self.markerset) or m.card.markerset != self.markerset.name:
@@ -162,7 +163,8 @@ class Labeler:
         """Which hand a cloud (N, 3) mm is, from geometry alone: the cloud is labeled as a
         right hand and as a left hand (mirrored) in one batch and the side whose labeling fits
         better wins. Returns (side, margin): margin = worse / better RMS matching distance,
-        1.0 when undecided (fewer than MIN_POINTS points)."""
+        1.0 when undecided (fewer than MIN_POINTS points).
+        """
         right, left = self.label_many([points_mm, points_mm], method, ["right", "left"])
         n = max(int((right.labels >= 0).sum()), 1)
         rms_r, rms_l = np.sqrt(right.cost_mm2 / n), np.sqrt(left.cost_mm2 / n)
@@ -204,30 +206,42 @@ class Labeler:
         return float(np.sqrt(c.best.cost_mm2 / n)) if n else float("inf")
 
     def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
-        """Triads worth a PalmP view: combinations of the points nearest to where the PCA view
-        predicts the triad markers, then the best geometric match; each must pass the
-        side-length check. At most ``triad_hypotheses``, most plausible first.
+        """Triads worth a PalmP view, most plausible first, at most ``triad_hypotheses``.
+
+        The points nearest to where the PCA view predicts the three triad markers; where that
+        fails the side-length check, combinations of the two nearest points to each; where
+        none passes, the best geometric triangle match (bridge.labeling.triad).
         """
-        sides = np.asarray(self.triad_sides_mm)
         hyps: list[tuple[int, ...]] = []
         if c.predicted is not None and len(c.points) >= 3:
-            d = np.linalg.norm(c.points[None] - c.predicted[list(tri), None], axis=-1)  # (3, n)
+            diff = c.points[None] - c.predicted[list(tri), None]
+            d = np.sqrt(np.einsum("tnk,tnk->tn", diff, diff))  # (3, n) mm
             near = np.argsort(d, axis=1)[:, :2]
-            combos = np.array(np.meshgrid(*near, indexing="ij")).reshape(3, -1).T
-            combos = combos[(combos[:, 0] != combos[:, 1]) & (combos[:, 1] != combos[:, 2])
-                            & (combos[:, 0] != combos[:, 2])]
-            p = c.points[combos]  # (K, 3, 3)
-            e = np.linalg.norm(p[:, [0, 1, 0]] - p[:, [1, 2, 2]], axis=-1)
-            s = np.clip(e @ sides / (sides @ sides), 0.75, 1.35)
-            err = np.abs(e - s[:, None] * sides).max(axis=1)
-            fit = d[0, combos[:, 0]] + d[1, combos[:, 1]] + d[2, combos[:, 2]]
-            for k in np.argsort(fit + 3.0 * err):
-                if err[k] <= self.triad_tol_mm:
-                    hyps.append(tuple(int(i) for i in combos[k]))
-        for m in find_triads(c.points, self.triad_sides_mm, 1, self.triad_tol_mm):
-            if m.indices not in hyps:
-                hyps.append(m.indices)
+            first = near[:, 0]
+            distinct = len(set(first.tolist())) == 3
+            if distinct and self._triad_error(c.points[first]) <= self.triad_tol_mm:
+                hyps.append(tuple(int(i) for i in first))
+            if len(hyps) < self.triad_hypotheses:
+                combos = np.array(np.meshgrid(*near, indexing="ij")).reshape(3, -1).T
+                combos = combos[(combos[:, 0] != combos[:, 1]) & (combos[:, 1] != combos[:, 2])
+                                & (combos[:, 0] != combos[:, 2])]
+                err = np.array([self._triad_error(c.points[k]) for k in combos])
+                fit = d[0, combos[:, 0]] + d[1, combos[:, 1]] + d[2, combos[:, 2]]
+                for k in np.argsort(fit + 3.0 * err):
+                    h = tuple(int(i) for i in combos[k])
+                    if err[k] <= self.triad_tol_mm and h not in hyps:
+                        hyps.append(h)
+        if not hyps:
+            hyps = [m.indices for m in find_triads(c.points, self.triad_sides_mm, 1,
+                                                   self.triad_tol_mm)]
         return hyps[: self.triad_hypotheses]
+
+    def _triad_error(self, p: np.ndarray) -> float:
+        """Worst side-length error (mm) of triangle p (3, 3) against the triad, best scale."""
+        sides = np.asarray(self.triad_sides_mm)
+        e = np.sqrt(((p[[0, 1, 0]] - p[[1, 2, 2]]) ** 2).sum(axis=1))
+        s = min(max(float(e @ sides) / float(sides @ sides), 0.75), 1.35)
+        return float(np.abs(e - s * sides).max())
 
     def _rpa_frame(self, points: np.ndarray) -> np.ndarray:
         return rpa_frame(points, self.rng, self.rpa_axes)

@@ -63,6 +63,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     p.add_argument("--stop-after", type=int, help="epochs to run in this call (resume later)")
+    p.add_argument("--init-from", type=Path, help="checkpoint whose weights start a new schedule")
 
 
 def build_network(cfg: TrainConfig) -> LabelNet:
@@ -96,11 +97,13 @@ def _predict(net: LabelNet, images: np.ndarray, batch_size: int = 512) -> np.nda
     return np.concatenate(out)
 
 
-def train(cfg: TrainConfig, out: Path, threads: int = 2, stop_after: int | None = None) -> Path:
+def train(cfg: TrainConfig, out: Path, threads: int = 2, stop_after: int | None = None,
+          init_from: Path | None = None) -> Path:
     """Train (or resume) a network; returns the path of the best checkpoint.
 
     stop_after: leave after this many epochs in this call (to fit a time slot); a later call
-    resumes where this one stopped.
+    resumes where this one stopped. init_from: start from that checkpoint's weights with a
+    fresh schedule (fine-tuning); ignored when the run folder already has a checkpoint.
     """
     torch.set_num_threads(threads)
     out.mkdir(parents=True, exist_ok=True)
@@ -121,6 +124,10 @@ def train(cfg: TrainConfig, out: Path, threads: int = 2, stop_after: int | None 
     )
     start, history, best = 0, [], -1.0
     last = out / "last.pt"
+    if init_from is not None and not last.exists():
+        ck = torch.load(init_from, weights_only=False)
+        net.load_state_dict(ck["net"])
+        log.info("initialized from %s (a new schedule)", init_from)
     if last.exists():
         ck = torch.load(last, weights_only=False)
         net.load_state_dict(ck["net"])
@@ -182,6 +189,7 @@ def run(args: argparse.Namespace) -> int:
         convs_per_block=args.convs_per_block, hidden=args.hidden, val_frames=args.val_frames,
         seed=args.seed,
     )
-    best = train(cfg, args.out or Path("runs") / args.method, args.threads, args.stop_after)
+    best = train(cfg, args.out or Path("runs") / args.method, args.threads, args.stop_after,
+                 args.init_from)
     print(f"best checkpoint: {best}")
     return 0
