@@ -9,16 +9,21 @@ mirrored x -> -x before estimation, see ``bridge.ik``):
   ``chain_origins_m[c]`` in the palm frame, with the rest orientation ``chain_rotations[c]``;
 - each **segment** (``thumb_metacarpal``, ``index_proximal``, ...) has a vector ``bones_m[s]``
   from its proximal joint centre to its distal one (or to the fingertip), in its own frame;
-- each **marker** sits at ``marker_offsets_m[name]`` in the frame of the segment the marker set
-  puts it on (``palm`` markers in the palm frame).
+- each **marker** sits at ``marker_offsets_m[name]`` in the frame of the segment it is modelled
+  on: the marker set's segment, except where ``marker_segments`` says otherwise (the markers
+  over the finger MCPs and the thumb CMC ride the segment distal of their joint, see
+  ``JOINT_MARKERS_FOLLOW_CHILD``).
 
-``Calibration.estimate`` fits these to labeled frames in two steps. First a direct estimate:
-palm markers as medians in the triad frame, segment lengths from robust percentiles of
-inter-marker distances, the finger rest frames aligned with the palm axes, dorsal
-joint-to-marker offsets and the middle/distal split from hand-length ratios [Buchholz].
-Then a refinement that alternates IK on a subset of the frames with one linear least-squares
-fit of every segment vector, chain origin and marker offset (marker positions are linear in
-them once the joint rotations are fixed), regularised towards the direct estimate.
+``Calibration.estimate`` fits these to labeled frames in two steps. First a start: by default
+the population template (``Calibration.default()``) scaled to the user (distance ratios, then
+the scale with the smallest IK residual) and placed on the user's triad; with
+``template=None`` a direct anthropometric estimate instead (palm markers as medians in the
+triad frame, segment lengths from robust percentiles of inter-marker distances, finger rest
+frames along the palm axes, dorsal joint-to-marker offsets and the middle/distal split from
+hand-length ratios [Buchholz]), which is how the template itself is made. Then a refinement
+that alternates IK on a subset of the frames with one linear least-squares fit of every
+segment vector, chain origin and marker offset (marker positions are linear in them once the
+joint rotations are fixed), regularised towards the start.
 
 [Buchholz] Buchholz B., Armstrong T.J., Goldstein S.A., "Anthropometric data for describing the
 kinematics of the human hand", Ergonomics 35(3):607-619, 1992 (segment lengths as fractions

@@ -14,8 +14,9 @@ towards -Y, the palm), abduction joints about +Y. The two axes of a 2-DoF joint 
 (a massless ``*_link`` body sits between them). Thumb CMC: flexion-extension proximal and
 abduction-adduction distal, after Hollister et al., J. Orthop. Res. 10(3):454-460, 1992.
 Limits and their sources: ``bridge.ik.joints``. Each marker of the marker set is a frame
-``marker_<name>`` on the segment the marker set puts it on; each OpenXR joint is a frame
-``xr_<NAME>`` (``bridge.ik.openxr``).
+``marker_<name>`` on the segment the marker set puts it on, or the one the calibration's
+``marker_segments`` names (knuckle markers ride the distal segment of their joint); each
+OpenXR joint is a frame ``xr_<NAME>`` (``bridge.ik.openxr``).
 
 Left hands use the same (right-hand) model; mirroring happens at the solver boundary.
 """

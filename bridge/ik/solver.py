@@ -3,14 +3,16 @@
 One iteration: a single ``computeJointJacobians`` + ``updateFramePlacements`` gives every
 marker frame's position p_k and the world joint Jacobian J (6, nv); the marker Jacobians are
 stacked as J_k = (J_lin - [p_k]x J_ang) restricted to the joints that move marker k, and the
-step solves (J^T J + C^T C + lambda^2 I) dq = J^T e + C^T r_c, with e the stacked marker errors
+step solves (J^T J + C^T C + lambda^2 I) dq = J^T e - C^T C q, with e the stacked marker errors
 (metres) and C the soft DIP-PIP ties (theta_DIP = 2/3 theta_PIP, weight ``dip_tie_m_per_rad``)
-for fingers where no visible marker sits on the middle phalanx. Joints at a limit whose step
-points outwards are frozen for that step; every iterate is clipped into the limits.
+for fingers where no visible marker sits on the middle phalanx, plus a soft wall on MCP
+abduction beyond its limit times cos(MCP flexion). Joints at a limit whose step points
+outwards are frozen for that step; every iterate is clipped into the limits. The solve stops
+when a step moves no marker by more than ``tolerance_m`` (linearized).
 
-Warm start: the previous frame's solution with the wrist re-fitted rigidly to the visible
-palm markers. Cold start: the wrist from that rigid fit (the back-of-hand triad and the
-other palm markers), every finger joint at 0 (the flat hand).
+Warm start: the previous frame's solution. Cold start: the wrist from a rigid fit of the
+visible palm markers (the back-of-hand triad, and the MCP and thumb CMC markers at their rest
+positions), every finger joint at 0 (the flat hand).
 """
 
 from __future__ import annotations
