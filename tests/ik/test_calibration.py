@@ -98,3 +98,10 @@ def test_estimate_fails_clearly(small_hand):
 def test_implausible_hand_is_rejected():
     with pytest.raises(CalibrationError, match="implausible hand length"):
         Calibration.default().scaled(5.0)
+
+
+def test_direct_estimate_without_a_template_is_a_plausible_hand(small_hand):
+    truth, frames = small_hand
+    cal = Calibration.estimate(frames, side="right", template=None)
+    assert cal.info["residual_after_mm"] < cal.info["residual_before_mm"]
+    assert 0.6 < cal.hand_length_m / truth.hand_length_m < 1.4

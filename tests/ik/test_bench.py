@@ -1,0 +1,12 @@
+"""``python -m bridge.ik.bench`` runs and prints its numbers (speed itself is not asserted)."""
+
+from __future__ import annotations
+
+from bridge.ik.bench import main
+
+
+def test_bench_prints_warm_and_cold(capsys):
+    assert main(["--frames", "30"]) == 0
+    out = capsys.readouterr().out
+    for key in ("us_per_frame_warm:", "us_per_frame_cold:", "iterations_warm:"):
+        assert key in out
