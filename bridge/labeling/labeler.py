@@ -10,10 +10,14 @@ total cost:
 - rpa: the view of largest spread among 10 random axes (random network);
 - pca: the canonical PCA view (PCA network);
 - multi: n views along directions spread over the sphere (random network), default n = 20;
-- palmp: the triad is found among the unlabeled points, from two independent hypotheses: the
-  points the PCA view labels as the triad, and the best geometric triangle match
-  (bridge.labeling.triad); each hypothesis that passes the side-length check gives one PalmP
-  view (PalmP network); the PCA view competes too. No triad: falls back to multi.
+- palmp: the PCA view runs first; the points nearest to where it predicts the three triad
+  markers, if they pass the side-length check (bridge.labeling.triad; the geometric triangle
+  search when they do not), give the PalmP view (PalmP network). Both views compete on cost.
+  No triad: Multi. A triad marker farther than triad_seen_mm from its predicted place (an
+  occluded triad marker, or a ghost taken for it): Multi competes too.
+
+The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly as in training
+(bridge.train.dataset), so the networks see at run time the images they learnt on.
 """
 
 from __future__ import annotations
@@ -57,6 +61,7 @@ class _Cloud:
     known: np.ndarray | None
     best: LabelResult | None = None
     predicted: np.ndarray | None = None  # (M, 3) mm: marker positions the best view predicts
+    triad_doubtful: bool = False  # PalmP: a triad marker is far from where PCA predicts it
 
     def offer(self, labels: np.ndarray, cost: float, method: str, predicted: np.ndarray) -> None:
         if self.best is None or cost < self.best.cost_mm2:
@@ -93,6 +98,7 @@ class Labeler:
         triad_hypotheses: int = 1,
         triad_sides_mm: tuple[float, float, float] | None = None,
         accept_rms_mm: float | None = None,
+        triad_seen_mm: float | None = 20.0,
         seed: int = 0,
     ) -> None:
         """models: {"rpa", "pca", "palmp"} -> LabelModel. gate_mm: matching gate.
@@ -100,7 +106,8 @@ class Labeler:
         triad_sides_mm: the triad check (default sides: the marker set's; pass a user's
         calibrated ones). triad_hypotheses: PalmP views tried at most. accept_rms_mm: PalmP
         results whose RMS matching distance exceeds this also try Multi (None: only when no
-        triad is found).
+        triad is found). triad_seen_mm: a triad marker counts as unseen (no PalmP view) when no
+        point lies this close to where the PCA view predicts it (None: never).
         """
         self.markerset = markerset or default_markerset()
         for m in models.values():
@@ -117,6 +124,7 @@ class Labeler:
         self.triad_hypotheses = triad_hypotheses
         self.triad_sides_mm = tuple(triad_sides_mm or self.markerset.triad_sides_mm)
         self.accept_rms_mm = accept_rms_mm
+        self.triad_seen_mm = triad_seen_mm
         self.rng = np.random.default_rng(seed)
         self.times = StageTimes()
 
@@ -196,8 +204,10 @@ class Labeler:
         self.times.triad_ns += time.perf_counter_ns() - t0
         with_triad = [(c, f) for c, f in zip(clouds, frames) if f is not None]
         self._views([c for c, _ in with_triad], "palmp", [f for _, f in with_triad], "palmp")
+        fallback += [c for c, _ in with_triad if c.triad_doubtful]
         if self.accept_rms_mm is not None:  # a poor fit: the triad may be occluded or wrong
-            fallback += [c for c, _ in with_triad if self._rms_mm(c) > self.accept_rms_mm]
+            fallback += [c for c, _ in with_triad
+                         if not c.triad_doubtful and self._rms_mm(c) > self.accept_rms_mm]
         self._multi(fallback)
 
     @staticmethod
@@ -218,6 +228,9 @@ class Labeler:
             d = np.sqrt(np.einsum("tnk,tnk->tn", diff, diff))  # (3, n) mm
             near = np.argsort(d, axis=1)[:, :2]
             first = near[:, 0]
+            # a triad marker is not where the PCA view expects it: occluded, or a ghost nearby
+            c.triad_doubtful = (self.triad_seen_mm is not None
+                                and d[[0, 1, 2], first].max() > self.triad_seen_mm)
             distinct = len(set(first.tolist())) == 3
             if distinct and self._triad_error(c.points[first]) <= self.triad_tol_mm:
                 hyps.append(tuple(int(i) for i in first))
