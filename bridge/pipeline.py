@@ -27,7 +27,7 @@ import numpy as np
 
 from .markerset import MarkerSet, default_markerset
 from .settings import BridgeSettings
-from .tracking.hands import HandSplitter
+from .tracking.hands import HandSplitter, SideFn
 from .tracking.scene import HandFrame, SceneTracker
 from .tracking.tracker import HandTracker, LabelFn
 from .wire.convert import HandPoseOut, PoseFrame, RawMarkerFrame
@@ -69,7 +69,7 @@ class _SourceHands:
     """The trackers and IK solvers of one marker source."""
 
     def __init__(self, settings: BridgeSettings, label_fn: LabelFn, markerset: MarkerSet,
-                 ik_factory: IKFactory | None) -> None:
+                 ik_factory: IKFactory | None, side_fn: SideFn | None = None) -> None:
         self.iks = {s: ik_factory(s) for s in settings.sides} if ik_factory else {}
         trackers = {
             s: HandTracker(label_fn, s, len(markerset), settings.tracker,
@@ -77,7 +77,7 @@ class _SourceHands:
                            marker_errors=getattr(self.iks.get(s), "marker_errors", None))
             for s in settings.sides
         }
-        self.scene = SceneTracker(HandSplitter(settings.split), trackers)
+        self.scene = SceneTracker(HandSplitter(settings.split, side_fn), trackers)
         self.last_pose: dict[str, dict[str, Any]] = {}
 
     def reset(self) -> None:
@@ -105,9 +105,11 @@ class Pipeline:
     """
 
     def __init__(self, settings: BridgeSettings, label_fn: LabelFn,
-                 ik_factory: IKFactory | None = None, markerset: MarkerSet | None = None) -> None:
+                 ik_factory: IKFactory | None = None, markerset: MarkerSet | None = None,
+                 side_fn: SideFn | None = None) -> None:
         self.settings = settings
         self.label_fn = label_fn
+        self.side_fn = side_fn
         self.ik_factory = ik_factory
         self.markerset = markerset or default_markerset()
         self._sources: dict[str, _SourceHands] = {}
@@ -122,7 +124,8 @@ class Pipeline:
         from .recordings import load_recording
 
         t0 = time.perf_counter()
-        spare = _SourceHands(self.settings, self.label_fn, self.markerset, self.ik_factory)
+        spare = _SourceHands(self.settings, self.label_fn, self.markerset, self.ik_factory,
+                             self.side_fn)
         for side in self.settings.sides:
             path = resources.files("bridge").joinpath(f"data/demo_{side}.trc")
             frame = load_recording(Path(str(path))).in_markerset(self.markerset)[0]
@@ -157,7 +160,7 @@ class Pipeline:
                 hands, self._spare = self._spare, None
             else:
                 hands = _SourceHands(self.settings, self.label_fn, self.markerset,
-                                     self.ik_factory)
+                                     self.ik_factory, self.side_fn)
             self._sources[raw.source_id] = hands
         info = FrameInfo()
         pts = raw.points_mm

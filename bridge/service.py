@@ -36,6 +36,7 @@ from .keys import alive_key, last_chunk, markers_key, poses_key, status_key
 from .markerset import default_markerset
 from .pipeline import IKFactory, Pipeline, pinocchio_ik_factory
 from .settings import BridgeSettings
+from .tracking.hands import SideFn
 from .tracking.tracker import LabelFn
 from .wire.convert import (
     RawMarkerFrame,
@@ -109,11 +110,11 @@ class BridgeService:
 
     def __init__(self, settings: BridgeSettings, zenoh_config: zenoh.Config, label_fn: LabelFn,
                  ik_factory: IKFactory | None = None, models: tuple[str, ...] = (),
-                 warm_up: bool = True) -> None:
+                 warm_up: bool = True, side_fn: SideFn | None = None) -> None:
         self.settings = settings
         self.warm_up = warm_up
         self.zenoh_config = zenoh_config
-        self.pipeline = Pipeline(settings, label_fn, ik_factory)
+        self.pipeline = Pipeline(settings, label_fn, ik_factory, side_fn=side_fn)
         self.models = models
         self.counters = Counters()
         self._lock = threading.Lock()  # counters and latency ring
@@ -433,7 +434,8 @@ def build_service(settings: BridgeSettings, conf: zenoh.Config) -> BridgeService
     labeler = Labeler.from_models(folder)
     ik_factory = pinocchio_ik_factory(settings) if settings.ik else None
     models = tuple(sorted(str(p) for p in folder.glob("*.onnx")))
-    return BridgeService(settings, conf, labeler.label, ik_factory, models=models)
+    return BridgeService(settings, conf, labeler.label, ik_factory, models=models,
+                         side_fn=labeler.side_of)
 
 
 def run(args: argparse.Namespace) -> int:

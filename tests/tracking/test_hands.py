@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -135,3 +137,31 @@ def test_hands_that_jumped_away_from_their_tracks_are_found_again_at_once(demo_f
     assert sorted(hands) == ["left", "right"] and all(c.new for c in hands.values())
     for side in ("left", "right"):
         assert np.all(truth[hands[side].indices] == side)
+
+
+def test_new_hands_take_their_side_from_their_shape(demo_frames):
+    """With a side function (Labeler.side_of), two new hands get their sides from their shape,
+    whatever left_direction says; an ambiguous shape falls back to the direction rule.
+    """
+    left, right = demo_frames["left"][0], demo_frames["right"][0]
+    pts = np.concatenate([left, right])
+    n = len(left)
+
+    def by_truth(points):  # the side of the hand these points come from, with a clear margin
+        first = bool((points == left[0]).all(axis=1).any())
+        return ("left" if first else "right"), 2.0
+
+    wrong_way = SplitConfig(sides=("left", "right"), left_direction=(1.0, 0.0, 0.0))
+    hands = HandSplitter(wrong_way, side_fn=by_truth).split(pts)
+    assert set(hands["left"].indices) == set(range(n))
+    assert set(hands["right"].indices) == set(range(n, 2 * n))
+    # no side function, or side_from="direction": the (wrong) direction decides
+    for splitter in (HandSplitter(wrong_way),
+                     HandSplitter(dataclasses.replace(wrong_way, side_from="direction"),
+                                  side_fn=by_truth)):
+        assert set(splitter.split(pts)["right"].indices) == set(range(n))
+    # an ambiguous shape: the direction decides
+    unsure = HandSplitter(wrong_way, side_fn=lambda p: ("left", 1.01))
+    assert set(unsure.split(pts)["right"].indices) == set(range(n))
+    with pytest.raises(TrackerConfigError, match="side_from"):
+        SplitConfig(side_from="magic")
