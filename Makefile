@@ -28,8 +28,10 @@ proto: install                      ## regenerate the protobuf bindings from pro
 models:                             ## train and export the shipped models (hours on 2 CPU cores)
 	$(MAKE) install EXTRAS=train,dev
 	for m in palmp pca rpa; do \
-	  $(BIN)/handbridge train --method $$m --epochs 16 --threads 1 --out runs/$$m && \
-	  $(BIN)/handbridge export runs/$$m/best.pt --out models; done
+	  $(BIN)/handbridge train --method $$m --epochs 16 --threads 1 --out runs/$$m || exit 1; done
+	$(BIN)/handbridge train --method rpa --epochs 6 --lr 1e-3 --threads 2 \
+	  --init-from runs/rpa/best.pt --out runs/rpa2
+	for r in palmp pca rpa2; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
 
 figures: install                    ## the README's labeling tables and plots (docs/figures)
 	$(BIN)/handbridge figures --data ../shared/data/han2018/User4 --out docs/figures
