@@ -151,6 +151,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"serving {args.listen}", flush=True)
         while args.start_file and not os.path.exists(args.start_file):
             time.sleep(0.01)
+        deadline = time.monotonic() + 5.0  # a subscriber's declaration may trail its connection
+        while args.frames and not publisher.matching_status:
+            if time.monotonic() > deadline:
+                break
+            time.sleep(0.01)
         period = 1.0 / args.rate
         t0 = time.perf_counter()
         for i in range(args.frames):

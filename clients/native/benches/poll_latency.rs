@@ -93,14 +93,19 @@ fn main() {
         assert!(Instant::now() < deadline, "no frame arrived within 10 s");
         std::thread::sleep(Duration::from_millis(10));
     }
+    // 480 rounds of 1000 calls, one round per 240 Hz period (2 s), so frames keep arriving
+    // (and taking the lock) while the game thread polls, as in an engine.
     let mut samples = Vec::new();
-    for _round in 0..20 {
-        let calls = 20_000;
+    let mut new_frames = 0u32;
+    for _round in 0..480 {
+        let calls = 1_000;
         let t0 = Instant::now();
         for _ in 0..calls {
-            unsafe { hb_subscriber_poll_latest(sub, std::hint::black_box(&mut out)) };
+            let r = unsafe { hb_subscriber_poll_latest(sub, std::hint::black_box(&mut out)) };
+            new_frames += (r == hb_result::HB_OK) as u32;
         }
         samples.push(t0.elapsed().as_nanos() as f64 / calls as f64);
+        std::thread::sleep(Duration::from_micros(1_000_000 / 240));
     }
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let published = streamer.join().unwrap();
@@ -112,10 +117,12 @@ fn main() {
         worst = worst.max(t0.elapsed().as_nanos());
     }
     println!(
-        "hb_subscriber_poll_latest ({} B frame, 240 Hz stream, {} frames published): \
-         median {:.0} ns/call, best {:.0}, worst round {:.0}; slowest single call of 10000: {} ns",
+        "hb_subscriber_poll_latest ({} B frame, 240 Hz stream, {} frames published, {} new while \
+         polling): median {:.0} ns/call, best {:.0}, worst round {:.0}; slowest single call of \
+         10000: {} ns",
         hb_pose_frame_size(),
         published,
+        new_frames,
         samples[samples.len() / 2],
         samples[0],
         samples[samples.len() - 1],

@@ -38,14 +38,17 @@ namespace Handbridge
 
         HandPoseClient(IntPtr session, string sourceId, uint queueCapacity)
         {
-            _session = session;
             IntPtr sub;
             Result r = NativeMethods.hb_subscribe(session, NativeMethods.CString(sourceId), queueCapacity, out sub);
             if (r < 0)
             {
+                // This object never owns the session: its finalizer must not close it again.
+                HandbridgeException failure = Failure(r);
                 NativeMethods.hb_session_close(session);
-                throw Failure(r);
+                GC.SuppressFinalize(this);
+                throw failure;
             }
+            _session = session;
             _subscriber = sub;
         }
 
