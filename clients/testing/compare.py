@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None) -> int:
         check(
             frames >= need,
             f"{name}: {frames}/{args.published} frames "
-            f"({100.0 * frames / max(args.published, 1):.2f} %, need {100 * args.min_fraction:g} %)",
+            f"({100.0 * frames / max(args.published, 1):.2f} %, "
+            f"need {100 * args.min_fraction:g} %)",
         )
         if rows is reference:
             continue

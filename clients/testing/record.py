@@ -42,7 +42,8 @@ def main(argv: list[str]) -> int:
             for h, hand in enumerate(frame.hands):
                 side = {"left": 1, "right": 2}[hand.side]
                 values = [*hand.joint_angles_rad, *hand.wrist_position_m]
-                rows.append(",".join([str(frame.frame_number), str(h), str(side), *map(_f, values)]))
+                cells = [str(frame.frame_number), str(h), str(side), *map(_f, values)]
+                rows.append(",".join(cells))
         with open(out, "w") as f:
             f.write("\n".join(rows) + ("\n" if rows else ""))
         s = client.stats
