@@ -39,6 +39,29 @@ def latency_ms(onnx_path: Path, batch: int, repeats: int = 200) -> float:
     return float(np.median(times) / 1e6)
 
 
+def _paper_size_reference(out: Path) -> tuple:
+    """Latency of an untrained network of the paper's size (about 20 M parameters)."""
+    import io
+
+    import torch
+
+    from .network import LabelNet
+
+    net = LabelNet((64, 128, 256), 2, 2048).eval()
+    buf = io.BytesIO()
+    torch.onnx.export(net, torch.zeros(1, 1, 52, 52), buf, input_names=["image"],
+                      output_names=["markers"],
+                      dynamic_axes={"image": {0: "b"}, "markers": {0: "b"}},
+                      dynamo=False)
+    path = out / "paper_size.onnx"
+    path.write_bytes(buf.getvalue())
+    path.with_suffix(".json").write_text(json.dumps(
+        {"method": "palmp", "markerset": "han19", "n_markers": 19, "image_size": 52}))
+    params = sum(p.numel() for p in net.parameters())
+    return ("64-128-256 x2, FC 2048 (paper size)", params, latency_ms(path, 1),
+            latency_ms(path, 20, repeats=20), None, None)
+
+
 def main() -> None:
     """Train, export and time every candidate; print the table."""
     from .export import export
@@ -78,12 +101,19 @@ def main() -> None:
         params = sum(p.numel() for p in build_network(cfg).parameters())
         rows.append((name, params, latency_ms(onnx_path, 1), latency_ms(onnx_path, 20),
                      top["val_marker_accuracy"], top["val_frame_accuracy"]))
-    lines = [f"Method {args.method}, {args.epochs} epochs x {args.samples_per_epoch} samples each; "
-             "latency: ONNX Runtime, one thread.", "",
+    if args.latency_only:  # describe the run as it was trained
+        card = json.loads(next(args.out.glob(f"*/onnx/{args.method}.json")).read_text())
+        args.epochs = card["training"]["epochs"]
+        args.samples_per_epoch = card["training"]["samples_per_epoch"]
+    rows.append(_paper_size_reference(args.out))
+    lines = [f"Method {args.method}, {args.epochs} epochs x {args.samples_per_epoch} samples each "
+             "(same data, seed and schedule); latency: ONNX Runtime, one thread, median of 200.",
+             "",
              "| network | parameters | ms / image | ms / 20 images | val markers % "
              "| val frames % |",
              "|---|---|---|---|---|---|"]
-    lines += [f"| {n} | {p / 1e6:.2f} M | {a:.2f} | {b:.2f} | {100 * m:.1f} | {100 * f:.1f} |"
+    lines += [f"| {n} | {p / 1e6:.2f} M | {a:.2f} | {b:.2f} | "
+              + ("not trained |  |" if m is None else f"{100 * m:.1f} | {100 * f:.1f} |")
               for n, p, a, b, m, f in rows]
     (args.out / "table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
