@@ -342,13 +342,7 @@ def _template_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str
 
     roles = _Roles(ms)
     a, b, c = roles.triad
-    tri = frames[:, [a, b, c]]
-    ok = np.isfinite(tri).all(axis=(1, 2))
-    if ok.sum() < _MIN_FRAMES:
-        raise CalibrationError(
-            f"the back-of-hand triad is complete in {int(ok.sum())} of {len(frames)} frames; "
-            f"calibration needs at least {_MIN_FRAMES}")
-    f = frames[ok]
+    f = _frames_with_triad(frames, roles)
     rest = HandModel.build(template, side="right", markerset=ms)
     q0 = rest.configuration(np.eye(3), np.zeros(3), np.zeros(21))
     rest_mm = rest.marker_positions_mm(q0)
@@ -363,7 +357,7 @@ def _template_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str
         raise CalibrationError("too few finger markers seen to scale the hand template")
     rot = frame_from_points(f[:, a], f[:, b], f[:, c])
     org = f[:, [a, b, c]].mean(axis=1)
-    user_triad = np.median(np.einsum("fji,fmj->fmi", rot, tri[ok] - org[:, None]), axis=0)
+    user_triad = np.median(np.einsum("fji,fmj->fmi", rot, f[:, [a, b, c]] - org[:, None]), axis=0)
     names = [ms.names[i] for i in (a, b, c)]
 
     def placed(scale: float) -> Calibration:
@@ -387,7 +381,7 @@ def _template_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str
         if den > 0:
             scale += 0.5 * (c0 - c2) / den * (grid[1] - grid[0])
     cal = placed(scale)
-    return replace(cal, info={"frames": float(len(frames)), "triad_frames": float(ok.sum()),
+    return replace(cal, info={"frames": float(len(frames)), "triad_frames": float(len(f)),
                               "template_scale": scale})
 
 
@@ -426,17 +420,21 @@ def _percentile(values: np.ndarray, q: float, what: str) -> float:
     return float(np.percentile(v, q))
 
 
-def _direct_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str) -> Calibration:
-    """Closed-form estimate from frames (F, M, 3) in metres, already mirrored to a right hand."""
-    roles = _Roles(ms)
-    a, b, c = roles.triad
-    tri = frames[:, [a, b, c]]
-    ok = np.isfinite(tri).all(axis=(1, 2))
+def _frames_with_triad(frames: np.ndarray, roles: _Roles) -> np.ndarray:
+    """The frames (F, M, 3) whose back-of-hand triad is complete; CalibrationError if too few."""
+    ok = np.isfinite(frames[:, list(roles.triad)]).all(axis=(1, 2))
     if ok.sum() < _MIN_FRAMES:
         raise CalibrationError(
             f"the back-of-hand triad is complete in {int(ok.sum())} of {len(frames)} frames; "
             f"calibration needs at least {_MIN_FRAMES}")
-    f = frames[ok]
+    return frames[ok]
+
+
+def _direct_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str) -> Calibration:
+    """Closed-form estimate from frames (F, M, 3) in metres, already mirrored to a right hand."""
+    roles = _Roles(ms)
+    a, b, c = roles.triad
+    f = _frames_with_triad(frames, roles)
     rot = frame_from_points(f[:, a], f[:, b], f[:, c])  # (F, 3, 3)
     org = f[:, [a, b, c]].mean(axis=1)
     local = np.einsum("fji,fmj->fmi", rot, f - org[:, None])  # markers in the triad frame
@@ -513,7 +511,7 @@ def _direct_estimate(frames: np.ndarray, ms: MarkerSet, side: str, source: str) 
         markerset_name=ms.name, marker_names=ms.names, chain_origins_m=origins,
         chain_rotations=rotations, bones_m=bones, marker_offsets_m=offsets, side=side,
         marker_segments=attached,
-        source=source, info={"frames": float(len(frames)), "triad_frames": float(ok.sum())},
+        source=source, info={"frames": float(len(frames)), "triad_frames": float(len(f))},
     )
 
 
