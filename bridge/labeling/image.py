@@ -20,7 +20,8 @@ import numpy as np
 SIZE = 52
 MARGIN = 0.1
 DEPTH_NEAR, DEPTH_FAR = 1.0, 0.1
-_DISC = np.array([(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+_DISC_OFFSETS = np.array([dy * SIZE + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
+"""Flat-index offsets of the 3x3-pixel disc."""
 
 
 class Normalization(NamedTuple):
@@ -73,11 +74,11 @@ def render(coords: np.ndarray) -> np.ndarray:
     ok = np.isfinite(coords).all(axis=-1)
     bi, pi = np.nonzero(ok)
     c = coords[bi, pi]
-    col = np.clip((c[:, 0] * SIZE).astype(np.int64), 0, SIZE - 1)
-    row = np.clip((c[:, 1] * SIZE).astype(np.int64), 0, SIZE - 1)
-    rows = np.clip(row[:, None] + _DISC[None, :, 0], 0, SIZE - 1)
-    cols = np.clip(col[:, None] + _DISC[None, :, 1], 0, SIZE - 1)
-    flat = (bi[:, None] * SIZE + rows) * SIZE + cols
+    # fitted points lie in [MARGIN, 1 - MARGIN], so a disc never leaves the image; points of
+    # another fit (targets) may, and are clipped
+    col = np.minimum(np.maximum((c[:, 0] * SIZE).astype(np.int64), 1), SIZE - 2)
+    row = np.minimum(np.maximum((c[:, 1] * SIZE).astype(np.int64), 1), SIZE - 2)
+    flat = ((bi * SIZE + row) * SIZE + col)[:, None] + _DISC_OFFSETS[None]
     img = np.zeros(b * SIZE * SIZE, dtype=np.float32)
     vals = np.broadcast_to(c[:, 2:3].astype(np.float32), flat.shape)
     np.maximum.at(img, flat.ravel(), vals.ravel())

@@ -22,6 +22,13 @@ from __future__ import annotations
 import numpy as np
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (3,); np.cross without its per-call overhead (hot path)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=-1, keepdims=True)
 
@@ -30,7 +37,7 @@ def frame_from_axes(u: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Frames (..., 3, 3) with rows (u', v, d): u made orthogonal to d, v = d x u'."""
     d = _unit(d)
     u = _unit(u - (u * d).sum(-1, keepdims=True) * d)
-    v = np.cross(d, u)
+    v = cross(d, u)
     return np.stack([u, v, d], axis=-2)
 
 
@@ -43,7 +50,7 @@ def pca_frames(points: np.ndarray) -> np.ndarray:
     u, v = vecs[..., 2], vecs[..., 1]
     u = u * np.where((np.einsum("bpi,bi->bp", centred, u) ** 3).sum(1) >= 0, 1.0, -1.0)[:, None]
     v = v * np.where((np.einsum("bpi,bi->bp", centred, v) ** 3).sum(1) >= 0, 1.0, -1.0)[:, None]
-    return np.stack([u, v, np.cross(u, v)], axis=1)
+    return np.stack([u, v, cross(u, v)], axis=1)
 
 
 def pca_frame(points: np.ndarray) -> np.ndarray:
@@ -60,7 +67,7 @@ def palm_frames(
     d = unit((t1 - t0) x (t2 - t0)), negated where flip; u points from the triad centroid to the
     centroid of the other observed points, projected into the triad plane.
     """
-    d = np.cross(triads[:, 1] - triads[:, 0], triads[:, 2] - triads[:, 0])
+    d = cross(triads[:, 1] - triads[:, 0], triads[:, 2] - triads[:, 0])
     d = np.where(np.asarray(flip)[..., None] if np.ndim(flip) else flip, -d, d)
     ok = np.isfinite(points).all(axis=-1)
     total = np.where(ok[..., None], points, 0.0).sum(axis=1) - triads.sum(axis=1)
@@ -88,7 +95,7 @@ def sphere_frames(n: int) -> np.ndarray:
     r = np.sqrt(1.0 - z**2)
     d = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
     ref = np.where(np.abs(d[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    return frame_from_axes(np.cross(ref, d), d)
+    return frame_from_axes(cross(ref, d), d)
 
 
 def view_frames(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
