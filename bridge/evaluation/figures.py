@@ -30,6 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="frames for the Multi-n, occlusion, ghost and scale sweeps")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--models", type=Path, default=DEFAULT_MODELS)
+    p.add_argument("--replot", action="store_true",
+                   help="redraw tables and plots from <out>/results.json without evaluating")
 
 
 def _eval(models, frames, method, passes=None, occlude=0, ghosts=0, scale=1.0, seed=0) -> dict:
@@ -129,6 +131,7 @@ def plots(res: dict, out: Path) -> None:
             ax.plot([r[col] for r in rows], [100 * r["marker_accuracy"] for r in rows], "o-",
                     label=m)
         ax.set_xlabel(label)
+        ax.set_xticks(sorted({r[col] for r in res[key]}))
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("% markers correct")
     axes[1].legend()
@@ -140,8 +143,11 @@ def run(args: argparse.Namespace) -> int:
     """Entry of ``handbridge figures``."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     args.out.mkdir(parents=True, exist_ok=True)
-    res = collect(args)
-    (args.out / "results.json").write_text(json.dumps(res, indent=1) + "\n")
+    if args.replot:
+        res = json.loads((args.out / "results.json").read_text())
+    else:
+        res = collect(args)
+        (args.out / "results.json").write_text(json.dumps(res, indent=1) + "\n")
     (args.out / "tables.md").write_text(tables(res))
     plots(res, args.out)
     print(tables(res))
