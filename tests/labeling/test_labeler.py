@@ -121,3 +121,18 @@ def test_side_of_tells_left_from_right_by_geometry(labeler, demo_frames):
             got, margin = labeler.side_of(pts)
             assert got == side and margin > 1.0
     assert labeler.side_of(np.zeros((2, 3))) == ("right", 1.0)
+
+
+def test_palmp_without_a_triad_falls_back_to_multi(labeler, user4_frames, markerset):
+    rng = np.random.default_rng(5)
+    right = total = 0
+    for frame in user4_frames[::60]:
+        frame = frame.copy()
+        frame[list(markerset.triad_indices)] = np.nan  # the back-of-hand triad is occluded
+        pts, truth = unlabeled_cloud(frame, 0, rng)
+        labeler.times.reset()
+        r = labeler.label(pts, "palmp")
+        assert labeler.times.views >= 1 + len(labeler.multi_directions)  # PCA + Multi's views
+        right += (r.labels == truth).sum()
+        total += len(truth)
+    assert right / total > 0.75
