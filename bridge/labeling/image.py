@@ -34,14 +34,22 @@ class Normalization(NamedTuple):
 
     def mm_per_unit(self) -> np.ndarray:
         """(B, 3) mm per normalized unit along x, y and depth value."""
-        inv = 1.0 / self.scale
-        return np.stack([inv, inv, self.z_span / (DEPTH_NEAR - DEPTH_FAR)], axis=1)
+        out = np.empty((len(self.scale), 3))
+        out[:, 0] = out[:, 1] = 1.0 / self.scale
+        out[:, 2] = self.z_span / (DEPTH_NEAR - DEPTH_FAR)
+        return out
 
 
-def fit_normalization(points: np.ndarray, frames: np.ndarray) -> Normalization:
-    """The normalization that fits the finite points (B, P, 3) mm of each image."""
-    local = np.einsum("bij,bpj->bpi", frames, points)
-    lo, hi = np.nanmin(local, axis=1), np.nanmax(local, axis=1)
+def _local(points: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Points (B, P, 3) in each frame's coordinates (u, v, d), mm."""
+    return points @ np.swapaxes(frames, 1, 2)
+
+
+def _fit(local: np.ndarray) -> Normalization:
+    if np.isnan(local).any():
+        lo, hi = np.nanmin(local, axis=1), np.nanmax(local, axis=1)
+    else:
+        lo, hi = local.min(axis=1), local.max(axis=1)
     extent = np.maximum((hi - lo)[:, :2].max(axis=1), 1.0)
     return Normalization(
         centre=(lo[:, :2] + hi[:, :2]) / 2.0,
@@ -51,13 +59,22 @@ def fit_normalization(points: np.ndarray, frames: np.ndarray) -> Normalization:
     )
 
 
+def _normalized(local: np.ndarray, norm: Normalization) -> np.ndarray:
+    out = np.empty_like(local)
+    out[..., :2] = 0.5 + (local[..., :2] - norm.centre[:, None]) * norm.scale[:, None, None]
+    z = (local[..., 2] - norm.z_near[:, None]) / norm.z_span[:, None]
+    out[..., 2] = DEPTH_NEAR - (DEPTH_NEAR - DEPTH_FAR) * z
+    return out
+
+
+def fit_normalization(points: np.ndarray, frames: np.ndarray) -> Normalization:
+    """The normalization that fits the finite points (B, P, 3) mm of each image."""
+    return _fit(_local(points, frames))
+
+
 def to_image_frame(points: np.ndarray, frames: np.ndarray, norm: Normalization) -> np.ndarray:
     """Points (B, P, 3) mm -> normalized (x, y, depth value) (B, P, 3); NaN stays NaN."""
-    local = np.einsum("bij,bpj->bpi", frames, points)
-    xy = 0.5 + (local[..., :2] - norm.centre[:, None]) * norm.scale[:, None, None]
-    z = (local[..., 2] - norm.z_near[:, None]) / norm.z_span[:, None]
-    depth = DEPTH_NEAR - (DEPTH_NEAR - DEPTH_FAR) * z
-    return np.concatenate([xy, depth[..., None]], axis=-1)
+    return _normalized(_local(points, frames), norm)
 
 
 def from_image_frame(coords: np.ndarray, frames: np.ndarray, norm: Normalization) -> np.ndarray:
@@ -65,7 +82,7 @@ def from_image_frame(coords: np.ndarray, frames: np.ndarray, norm: Normalization
     xy = (coords[..., :2] - 0.5) / norm.scale[:, None, None] + norm.centre[:, None]
     z = (DEPTH_NEAR - coords[..., 2]) / (DEPTH_NEAR - DEPTH_FAR)
     local = np.concatenate([xy, (norm.z_near[:, None] + z * norm.z_span[:, None])[..., None]], -1)
-    return np.einsum("bji,bpj->bpi", frames, local)
+    return local @ frames
 
 
 def render(coords: np.ndarray) -> np.ndarray:
@@ -89,6 +106,7 @@ def depth_images(
     points: np.ndarray, frames: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, Normalization]:
     """Images (B, 1, SIZE, SIZE), normalized coords (B, P, 3) and the normalization, at once."""
-    norm = fit_normalization(points, frames)
-    coords = to_image_frame(points, frames, norm)
+    local = _local(points, frames)
+    norm = _fit(local)
+    coords = _normalized(local, norm)
     return render(coords), coords, norm

@@ -63,10 +63,12 @@ class _Cloud:
     predicted: np.ndarray | None = None  # (M, 3) mm: marker positions the best view predicts
     triad_doubtful: bool = False  # PalmP: a triad marker is far from where PCA predicts it
 
-    def offer(self, labels: np.ndarray, cost: float, method: str, predicted: np.ndarray) -> None:
+    def offer(self, labels: np.ndarray, cost: float, method: str,
+              predicted: np.ndarray | None) -> None:
         if self.best is None or cost < self.best.cost_mm2:
             self.best = LabelResult(labels, cost, method)
-            self.predicted = predicted
+            if predicted is not None:
+                self.predicted = predicted
 
 
 @dataclass
@@ -189,7 +191,8 @@ class Labeler:
         self._views(clouds, "rpa", frames, "multi")
 
     def _palmp(self, clouds: list[_Cloud]) -> None:
-        self._views(clouds, "pca", [pca_frames(c.points[None]) for c in clouds], "pca")
+        self._views(clouds, "pca", [pca_frames(c.points[None]) for c in clouds], "pca",
+                    keep_prediction=True)
         frames, fallback = [], []
         tri = self.markerset.triad_indices
         t0 = time.perf_counter_ns()
@@ -260,29 +263,32 @@ class Labeler:
         return rpa_frame(points, self.rng, self.rpa_axes)
 
     def _views(self, clouds: list[_Cloud], model: str, frames: list[np.ndarray],
-               method: str) -> None:
-        """Render every cloud through its frames, one inference, keep each cloud's best view."""
+               method: str, keep_prediction: bool = False) -> None:
+        """Render every cloud through its frames, one inference, keep each cloud's best view
+        (and, with keep_prediction, the marker positions that view predicts, mm)."""
         if not clouds:
             return
         counts = [len(f) for f in frames]
-        p = max(len(c.points) for c in clouds)
-        pts = np.full((sum(counts), p, 3), np.nan)
         owner = np.repeat(np.arange(len(clouds)), counts)
-        for i, c in enumerate(clouds):
-            pts[owner == i, : len(c.points)] = c.points
-        fr = np.concatenate(frames)
+        if len(clouds) == 1:
+            pts = np.broadcast_to(clouds[0].points, (counts[0],) + clouds[0].points.shape)
+        else:
+            pts = np.full((sum(counts), max(len(c.points) for c in clouds), 3), np.nan)
+            for i, c in enumerate(clouds):
+                pts[owner == i, : len(c.points)] = c.points
+        fr = np.concatenate(frames) if len(frames) > 1 else frames[0]
         t0 = time.perf_counter_ns()
         imgs, coords, norm = image.depth_images(pts, fr)
         t1 = time.perf_counter_ns()
         pred = self.models[model].predict(imgs)
         t2 = time.perf_counter_ns()
         scale = norm.mm_per_unit()
-        world = image.from_image_frame(pred, fr, norm)
+        world = image.from_image_frame(pred, fr, norm) if keep_prediction else None
         for v in range(len(fr)):
             c = clouds[owner[v]]
             n = len(c.points)
             m = match(pred[v] * scale[v], coords[v, :n] * scale[v], self.gate_mm, c.known)
-            c.offer(m.labels, m.cost_mm2, method, world[v])
+            c.offer(m.labels, m.cost_mm2, method, None if world is None else world[v])
         t3 = time.perf_counter_ns()
         self.times.image_ns += t1 - t0
         self.times.inference_ns += t2 - t1
