@@ -265,7 +265,8 @@ class Labeler:
     def _views(self, clouds: list[_Cloud], model: str, frames: list[np.ndarray],
                method: str, keep_prediction: bool = False) -> None:
         """Render every cloud through its frames, one inference, keep each cloud's best view
-        (and, with keep_prediction, the marker positions that view predicts, mm)."""
+        (and, with keep_prediction, the marker positions that view predicts, mm).
+        """
         if not clouds:
             return
         counts = [len(f) for f in frames]
