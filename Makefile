@@ -31,7 +31,9 @@ models:                             ## train and export the shipped models (hour
 	  $(BIN)/handbridge train --method $$m --epochs 16 --threads 1 --out runs/$$m || exit 1; done
 	$(BIN)/handbridge train --method rpa --epochs 6 --lr 1e-3 --threads 2 \
 	  --init-from runs/rpa/best.pt --out runs/rpa2
-	for r in palmp pca rpa2; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
+	$(BIN)/handbridge train --method rpa --epochs 8 --lr 5e-4 --threads 2 \
+	  --init-from runs/rpa2/best.pt --out runs/rpa3
+	for r in palmp pca rpa3; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
 
 figures: install                    ## the README's labeling tables and plots (docs/figures)
 	$(BIN)/handbridge figures --data ../shared/data/han2018/User4 --out docs/figures
