@@ -46,6 +46,7 @@ def _local(points: np.ndarray, frames: np.ndarray) -> np.ndarray:
 
 
 def _fit(local: np.ndarray) -> Normalization:
+    """The normalization that fits the finite local points (B, P, 3) mm of each image."""
     if np.isnan(local).any():
         lo, hi = np.nanmin(local, axis=1), np.nanmax(local, axis=1)
     else:
@@ -65,11 +66,6 @@ def _normalized(local: np.ndarray, norm: Normalization) -> np.ndarray:
     z = (local[..., 2] - norm.z_near[:, None]) / norm.z_span[:, None]
     out[..., 2] = DEPTH_NEAR - (DEPTH_NEAR - DEPTH_FAR) * z
     return out
-
-
-def fit_normalization(points: np.ndarray, frames: np.ndarray) -> Normalization:
-    """The normalization that fits the finite points (B, P, 3) mm of each image."""
-    return _fit(_local(points, frames))
 
 
 def to_image_frame(points: np.ndarray, frames: np.ndarray, norm: Normalization) -> np.ndarray:

@@ -99,17 +99,15 @@ class Labeler:
         triad_tol_mm: float = DEFAULT_TOL_MM,
         triad_hypotheses: int = 1,
         triad_sides_mm: tuple[float, float, float] | None = None,
-        accept_rms_mm: float | None = None,
         triad_seen_mm: float | None = 20.0,
         seed: int = 0,
     ) -> None:
         """models: {"rpa", "pca", "palmp"} -> LabelModel. gate_mm: matching gate.
         multi_views / rpa_axes: views of Multi-n and random axes of RPA. triad_tol_mm and
         triad_sides_mm: the triad check (default sides: the marker set's; pass a user's
-        calibrated ones). triad_hypotheses: PalmP views tried at most. accept_rms_mm: PalmP
-        results whose RMS matching distance exceeds this also try Multi (None: only when no
-        triad is found). triad_seen_mm: a triad marker counts as unseen (no PalmP view) when no
-        point lies this close to where the PCA view predicts it (None: never).
+        calibrated ones). triad_hypotheses: PalmP views tried at most. triad_seen_mm: when a
+        triad marker has no point this close to where the PCA view predicts it, Multi
+        competes with the PalmP view (None: never).
         """
         self.markerset = markerset or default_markerset()
         for m in models.values():
@@ -125,7 +123,6 @@ class Labeler:
         self.triad_tol_mm = triad_tol_mm
         self.triad_hypotheses = triad_hypotheses
         self.triad_sides_mm = tuple(triad_sides_mm or self.markerset.triad_sides_mm)
-        self.accept_rms_mm = accept_rms_mm
         self.triad_seen_mm = triad_seen_mm
         self.rng = np.random.default_rng(seed)
         self.times = StageTimes()
@@ -208,15 +205,7 @@ class Labeler:
         with_triad = [(c, f) for c, f in zip(clouds, frames) if f is not None]
         self._views([c for c, _ in with_triad], "palmp", [f for _, f in with_triad], "palmp")
         fallback += [c for c, _ in with_triad if c.triad_doubtful]
-        if self.accept_rms_mm is not None:  # a poor fit: the triad may be occluded or wrong
-            fallback += [c for c, _ in with_triad
-                         if not c.triad_doubtful and self._rms_mm(c) > self.accept_rms_mm]
         self._multi(fallback)
-
-    @staticmethod
-    def _rms_mm(c: _Cloud) -> float:
-        n = int((c.best.labels >= 0).sum()) if c.best is not None else 0
-        return float(np.sqrt(c.best.cost_mm2 / n)) if n else float("inf")
 
     def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
         """Triads worth a PalmP view, most plausible first, at most ``triad_hypotheses``.
