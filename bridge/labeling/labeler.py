@@ -3,18 +3,21 @@
 Points are in mm in the tracker's right-handed frame. A left hand is mirrored (x -> -x) into a
 right hand first: the networks are trained on right hands only (left ones mirrored).
 
-Every method renders its views of a cloud into one batch, runs one inference per network, matches
-each view's prediction to the points (bridge.labeling.matching) and keeps the view of lowest
-total cost:
+Every method renders its views of a cloud into one batch, runs one inference per network and
+matches each view's prediction to the points (bridge.labeling.matching):
 
 - rpa: the view of largest spread among 10 random axes (random network);
 - pca: the canonical PCA view (PCA network);
-- multi: n views along directions spread over the sphere (random network), default n = 20;
+- multi: n views along directions spread over the sphere (random network), default n = 20,
+  fused by a cost-weighted vote of all views (bridge.labeling.fusion; ``multi_fusion="cost"``
+  keeps the paper's single view of lowest cost instead);
 - palmp: the PCA view runs first; the points nearest to where it predicts the three triad
   markers, if they pass the side-length check (bridge.labeling.triad; the geometric triangle
-  search when they do not), give the PalmP view (PalmP network). Both views compete on cost.
-  No triad: Multi. A triad marker farther than triad_seen_mm from its predicted place (an
-  occluded triad marker, or a ghost taken for it): Multi competes too.
+  search when they do not), give the PalmP view (PalmP network); the lower cost of the two
+  views wins. A triad marker farther than triad_seen_mm from its predicted place (occluded,
+  or a ghost taken for it): Multi runs too and every view votes; with two triad markers seen,
+  the third is placed from the triad's side lengths (nearest to the PCA view's guess) for the
+  PalmP view. No triad: PCA and Multi vote.
 
 The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly as in training
 (bridge.train.dataset), so the networks see at run time the images they learnt on.
@@ -23,7 +26,7 @@ The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly a
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NamedTuple
 
@@ -33,7 +36,8 @@ from ..errors import InvalidFrame, ModelError
 from ..markerset import MarkerSet, default_markerset
 from . import image
 from .corruption import mirror_x
-from .matching import DEFAULT_GATE_MM, match
+from .fusion import View, vote
+from .matching import DEFAULT_GATE_MM, assign
 from .model import DEFAULT_MODELS, LabelModel
 from .projection import palm_frames, pca_frames, rpa_frame, sphere_directions, view_frames
 from .triad import DEFAULT_TOL_MM, find_triads
@@ -59,16 +63,21 @@ class _Cloud:
     points: np.ndarray  # (n, 3) mm, finite, right-handed (mirrored if left)
     rows: np.ndarray  # indices of these points in the caller's array
     known: np.ndarray | None
+    views: list[tuple[str, View]] = field(default_factory=list)  # (method, its matching)
     best: LabelResult | None = None
-    predicted: np.ndarray | None = None  # (M, 3) mm: marker positions the best view predicts
+    predicted: np.ndarray | None = None  # (M, 3) mm: marker positions the PCA view predicts
     triad_doubtful: bool = False  # PalmP: a triad marker is far from where PCA predicts it
+    fuse: bool = False  # PalmP: Multi ran too, so every view votes
 
-    def offer(self, labels: np.ndarray, cost: float, method: str,
-              predicted: np.ndarray | None) -> None:
-        if self.best is None or cost < self.best.cost_mm2:
-            self.best = LabelResult(labels, cost, method)
-            if predicted is not None:
-                self.predicted = predicted
+    def keep_lowest(self) -> None:
+        """The result: the view of lowest matching cost."""
+        method, v = min(self.views, key=lambda mv: mv[1].cost_mm2)
+        self.best = LabelResult(v.labels, v.cost_mm2, method)
+
+    def keep_vote(self, gate_mm: float) -> None:
+        """The result: every view's weighted vote (bridge.labeling.fusion), as Multi."""
+        fused = vote([v for _, v in self.views], gate_mm, self.known)
+        self.best = LabelResult(fused.labels, fused.cost_mm2, "multi")
 
 
 @dataclass
@@ -100,6 +109,8 @@ class Labeler:
         triad_hypotheses: int = 1,
         triad_sides_mm: tuple[float, float, float] | None = None,
         triad_seen_mm: float | None = 20.0,
+        multi_fusion: str = "vote",
+        triad_estimate: bool = True,
         seed: int = 0,
     ) -> None:
         """models: {"rpa", "pca", "palmp"} -> LabelModel. gate_mm: matching gate.
@@ -124,6 +135,10 @@ class Labeler:
         self.triad_hypotheses = triad_hypotheses
         self.triad_sides_mm = tuple(triad_sides_mm or self.markerset.triad_sides_mm)
         self.triad_seen_mm = triad_seen_mm
+        if multi_fusion not in ("vote", "cost"):
+            raise ValueError(f"multi_fusion must be 'vote' or 'cost', got {multi_fusion!r}")
+        self.multi_fusion = multi_fusion
+        self.triad_estimate = triad_estimate
         self.rng = np.random.default_rng(seed)
         self.times = StageTimes()
 
@@ -162,8 +177,15 @@ class Labeler:
             self._views(work, "pca", [pca_frames(c.points[None]) for c in work], "pca")
         elif method == "multi":
             self._multi(work)
+            for c in work:
+                c.fuse = True
         else:
             self._palmp(work)
+        for c in work:
+            if c.fuse and self.multi_fusion == "vote":
+                c.keep_vote(self.gate_mm)
+            else:
+                c.keep_lowest()
         return [self._result(c, len(p)) for c, p in zip(prepared, clouds)]
 
     def side_of(self, points_mm: np.ndarray, method: str = "pca") -> tuple[str, float]:
@@ -196,8 +218,7 @@ class Labeler:
         for c in clouds:
             hyps = self._triad_hypotheses(c, tri)
             if hyps:
-                pts = np.broadcast_to(c.points, (len(hyps),) + c.points.shape)
-                frames.append(palm_frames(pts, c.points[np.array(hyps)]))
+                frames.append(np.concatenate([palm_frames(p[None], t[None]) for t, p in hyps]))
             else:
                 frames.append(None)
                 fallback.append(c)
@@ -206,14 +227,36 @@ class Labeler:
         self._views([c for c, _ in with_triad], "palmp", [f for _, f in with_triad], "palmp")
         fallback += [c for c, _ in with_triad if c.triad_doubtful]
         self._multi(fallback)
+        for c in fallback:
+            c.fuse = True
 
-    def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
-        """Triads worth a PalmP view, most plausible first, at most ``triad_hypotheses``.
+    def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]
+                          ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Triads worth a PalmP view, most plausible first, at most ``triad_hypotheses``, as
+        (triad points (3, 3) mm, the points that orient the frame (n, 3) mm).
 
-        The points nearest to where the PCA view predicts the three triad markers; where that
-        fails the side-length check, combinations of the two nearest points to each; where
-        none passes, the best geometric triangle match (bridge.labeling.triad).
+        The points nearest to where the PCA view predicts the three triad markers; where one
+        of them has no point within triad_seen_mm (occluded) and triad_estimate is on, the
+        seen ones with the PCA view's prediction for the missing one; where the nearest
+        points fail the side-length check, combinations of the two nearest points to each;
+        where none passes, the best geometric triangle match (bridge.labeling.triad).
         """
+        hyps = [(c.points[list(h)], c.points) for h in self._triad_indices(c, tri)]
+        if c.triad_doubtful and self.triad_estimate and c.predicted is not None:
+            diff = c.points[None] - c.predicted[list(tri), None]
+            d = np.sqrt(np.einsum("tnk,tnk->tn", diff, diff))
+            first = d.argmin(axis=1)
+            seen = d[[0, 1, 2], first] <= self.triad_seen_mm
+            distinct = len(set(first[seen].tolist())) == seen.sum()
+            if distinct and seen.sum() == 2:
+                est = c.points[first].copy()
+                missing = int(np.flatnonzero(~seen)[0])
+                est[missing] = self._third_triad_marker(est, missing, c.predicted[tri[missing]])
+                hyps.insert(0, (est, np.concatenate([c.points, est[[missing]]])))
+        return hyps[: self.triad_hypotheses]
+
+    def _triad_indices(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
+        """Point indices of triads among the points (see _triad_hypotheses)."""
         hyps: list[tuple[int, ...]] = []
         if c.predicted is not None and len(c.points) >= 3:
             diff = c.points[None] - c.predicted[list(tri), None]
@@ -239,7 +282,32 @@ class Labeler:
         if not hyps:
             hyps = [m.indices for m in find_triads(c.points, self.triad_sides_mm, 1,
                                                    self.triad_tol_mm)]
-        return hyps[: self.triad_hypotheses]
+        return hyps
+
+    def _third_triad_marker(self, triad: np.ndarray, missing: int,
+                            near: np.ndarray) -> np.ndarray:
+        """Where the missing triad marker (0, 1 or 2) of triad (3, 3) mm must be, given the two
+        seen ones and the triad's side lengths (scaled by the seen side): the point of the
+        circle of such places nearest to ``near`` (the PCA view's prediction), mm.
+        """
+        a, b = [k for k in range(3) if k != missing]
+        side = {(0, 1): 0, (1, 2): 1, (0, 2): 2}
+        ab = triad[b] - triad[a]
+        length = float(np.linalg.norm(ab))
+        scale = length / self.triad_sides_mm[side[(a, b)]]
+        ra = scale * self.triad_sides_mm[side[tuple(sorted((a, missing)))]]
+        rb = scale * self.triad_sides_mm[side[tuple(sorted((b, missing)))]]
+        axis = ab / length
+        x = (length**2 + ra**2 - rb**2) / (2.0 * length)
+        centre = triad[a] + x * axis
+        radius = np.sqrt(max(ra**2 - x**2, 0.0))
+        off = near - centre
+        off -= (off @ axis) * axis
+        norm = float(np.linalg.norm(off))
+        if norm < 1e-9:  # the prediction sits on the axis: any point of the circle
+            off = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+            norm = float(np.linalg.norm(off))
+        return centre + radius * off / norm
 
     def _triad_error(self, p: np.ndarray) -> float:
         """Worst side-length error (mm) of triangle p (3, 3) against the triad, best scale."""
@@ -272,13 +340,17 @@ class Labeler:
         t1 = time.perf_counter_ns()
         pred = self.models[model].predict(imgs)
         t2 = time.perf_counter_ns()
-        scale = norm.mm_per_unit()
+        scale = norm.mm_per_unit()[:, None]
         world = image.from_image_frame(pred, fr, norm) if keep_prediction else None
+        diff = (coords * scale)[:, :, None] - (pred * scale)[:, None]
+        d2 = np.einsum("vpmk,vpmk->vpm", diff, diff)  # (views, points, markers) mm^2
         for v in range(len(fr)):
             c = clouds[owner[v]]
             n = len(c.points)
-            m = match(pred[v] * scale[v], coords[v, :n] * scale[v], self.gate_mm, c.known)
-            c.offer(m.labels, m.cost_mm2, method, None if world is None else world[v])
+            m = assign(d2[v, :n], self.gate_mm, c.known)
+            c.views.append((method, View(m.labels, m.cost_mm2, d2[v, :n])))
+            if world is not None:
+                c.predicted = world[v]
         t3 = time.perf_counter_ns()
         self.times.image_ns += t1 - t0
         self.times.inference_ns += t2 - t1

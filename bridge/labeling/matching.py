@@ -35,11 +35,18 @@ def match(
     The cost counts each matched pair's squared distance, capped at gate_mm^2, so that costs of
     one cloud seen through different views compare (Multi keeps the lowest).
     """
-    n = len(points_mm)
+    if len(points_mm) == 0:
+        return Match(np.full(0, -1, dtype=np.int64), 0.0)
+    return assign(((points_mm[:, None, :] - predicted_mm[None, :, :]) ** 2).sum(-1), gate_mm, known)
+
+
+def assign(d2: np.ndarray, gate_mm: float = DEFAULT_GATE_MM,
+           known: np.ndarray | None = None) -> Match:
+    """match() on precomputed squared distances d2 (N, M) mm^2 from points to predictions."""
+    n = len(d2)
     labels = np.full(n, -1, dtype=np.int64)
     if n == 0:
         return Match(labels, 0.0)
-    d2 = ((points_mm[:, None, :] - predicted_mm[None, :, :]) ** 2).sum(-1)
     gate2 = gate_mm**2
     cost = np.minimum(d2, gate2)
     if known is not None:

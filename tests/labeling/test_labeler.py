@@ -10,6 +10,7 @@ import pytest
 from bridge.errors import InvalidFrame, ModelError
 from bridge.labeling import Labeler
 from bridge.labeling.corruption import mirror_x, occlude, unlabeled_cloud
+from bridge.labeling.projection import pca_frames
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 
@@ -136,3 +137,33 @@ def test_palmp_without_a_triad_falls_back_to_multi(labeler, user4_frames, marker
         right += (r.labels == truth).sum()
         total += len(truth)
     assert right / total > 0.75
+
+
+def test_multi_vote_fusion_beats_the_single_cheapest_view(user4_frames):
+    frames = user4_frames[::3]
+    vote = Labeler.from_models(MODELS, multi_fusion="vote")
+    cheapest = Labeler.from_models(MODELS, multi_fusion="cost")
+    assert accuracy(vote, frames, "multi", occluded=3) > accuracy(cheapest, frames, "multi",
+                                                                   occluded=3)
+    with pytest.raises(ValueError, match="multi_fusion"):
+        Labeler.from_models(MODELS, multi_fusion="mean")
+
+
+def test_palmp_estimates_an_occluded_triad_marker_from_the_pca_view(labeler, user4_frames,
+                                                                    markerset):
+    tri = list(markerset.triad_indices)
+    rng = np.random.default_rng(6)
+    errors = []
+    for truth in user4_frames[::50]:
+        frame = truth.copy()
+        frame[tri[1]] = np.nan
+        pts, _ = unlabeled_cloud(frame, 0, rng)
+        c = labeler._prepare(pts, "right", None)
+        labeler._views([c], "pca", [pca_frames(c.points[None])], "pca", keep_prediction=True)
+        hyps = labeler._triad_hypotheses(c, markerset.triad_indices)
+        assert c.triad_doubtful and hyps
+        estimated, frame_points = hyps[0]
+        np.testing.assert_allclose(estimated[[0, 2]], truth[tri][[0, 2]])  # the seen ones
+        np.testing.assert_array_equal(frame_points[-1], estimated[1])  # orients the frame too
+        errors.append(np.linalg.norm(estimated[1] - truth[tri[1]]))
+    assert np.median(errors) < 6.0  # mm: where the PCA network puts the hidden marker
