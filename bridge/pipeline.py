@@ -74,7 +74,8 @@ class _SourceHands:
         trackers = {
             s: HandTracker(label_fn, s, len(markerset), settings.tracker,
                            check=self.iks[s].check if s in self.iks else None,
-                           marker_errors=getattr(self.iks.get(s), "marker_errors", None))
+                           marker_errors=getattr(self.iks.get(s), "marker_errors", None),
+                           model_markers=getattr(self.iks.get(s), "model_markers", None))
             for s in settings.sides
         }
         self.scene = SceneTracker(HandSplitter(settings.split, side_fn), trackers)
@@ -266,6 +267,11 @@ class PinocchioIK:
     def marker_errors(result: Any) -> np.ndarray:
         """(M,) mm: each marker's distance to the model after a solve (0 where not seen)."""
         return np.asarray(result.marker_errors_mm)
+
+    @staticmethod
+    def model_markers(result: Any) -> np.ndarray | None:
+        """(M, 3) mm: where a successful solve puts every marker (None after a failed one)."""
+        return result.model_markers_mm if result.ok else None
 
     def pose(self, result: Any) -> dict[str, Any]:
         """The HandPoseOut fields of an IKResult."""

@@ -105,6 +105,9 @@ class IKResult(NamedTuple):
     """(4,) theta_DIP - 2/3 theta_PIP per finger (index..pinky), radians: how far the solve
     had to pull each DIP off its soft tie (the tie's share of the IK residual); 0 for a finger
     whose middle phalanx carries a marker in the marker set (its DIP is observed)."""
+    model_markers_mm: np.ndarray | None = None
+    """(M, 3) mm, tracker frame: where the solved hand puts every marker of the set, seen or
+    not (the tracker's guess for a marker that reappears)."""
 
 
 @dataclass(frozen=True)
@@ -363,7 +366,11 @@ class IKSolver:
             wrist_p, wrist_q = mirror_points(wrist_p), mirror_quat_xyzw(wrist_q)
         angles = q[7:].copy()
         tie = (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
-        return IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, ok, reason, tie)
+        model_mm = np.array([frames[i].translation for i in self._frame_ids]) * 1e3
+        if self._mirror:
+            model_mm[:, 0] *= -1.0
+        return IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, ok, reason, tie,
+                        model_mm)
 
     def _fail(self, vis: np.ndarray, reason: str) -> IKResult:
         return self._fallback._replace(ok=False, reason=reason, visible=vis, iterations=0,

@@ -80,6 +80,10 @@ class TrackerConfig:
     errors) a rejected tracked labeling may permute before relabeling (0 or 1: no repair, the
     default: on the demo recording the IK fits a swapped curled pinky better than the true one,
     and the repair took 98.8 % of frames right down to 98.5 %).
+    reacquire_gate_mm / reacquire_ratio: a point that reappears within the gate of where the
+    last solved hand model puts a label not carried (the check's ``model_markers``, moved
+    with the carried labels), and at least ratio times nearer to it than to any other
+    label's place, takes that label without the CNN (gate 0: always ask the CNN).
     """
 
     gate_mm: float = 35.0
@@ -97,6 +101,8 @@ class TrackerConfig:
     ghost_recheck_frames: int = 30
     min_points: int = 4
     repair_markers: int = 0
+    reacquire_gate_mm: float = 10.0
+    reacquire_ratio: float = 1.5
 
     def __post_init__(self) -> None:
         for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
@@ -105,7 +111,9 @@ class TrackerConfig:
         if not isinstance(self.repair_markers, int) or not 0 <= self.repair_markers <= 4:
             raise TrackerConfigError(
                 f"repair_markers must be an integer in [0, 4], got {self.repair_markers!r}")
-        for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2"):
+        if not self.reacquire_ratio >= 1.0:
+            raise TrackerConfigError(f"reacquire_ratio must be >= 1, got {self.reacquire_ratio!r}")
+        for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2", "reacquire_gate_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         for name in ("min_tracked", "shape_min_frames", "shape_horizon", "ghost_recheck_frames",
@@ -191,6 +199,8 @@ class HandTracker:
     labeling (None: every labeling is accepted). marker_errors: the per-marker error (M,) mm
     of a check's payload; with it, a rejected tracked labeling is first repaired by trying
     the other assignments of the `repair_markers` worst markers' points (swaps, 3-cycles).
+    model_markers: where a check's payload (the solved hand) puts every marker, (M, 3) mm or
+    None; with it, reappearing markers are re-acquired without the CNN.
     """
 
     def __init__(
@@ -201,6 +211,7 @@ class HandTracker:
         config: TrackerConfig | None = None,
         check: CheckFn | None = None,
         marker_errors: Callable[[Any], np.ndarray] | None = None,
+        model_markers: Callable[[Any], np.ndarray | None] | None = None,
     ) -> None:
         if side not in SIDES:
             raise TrackerConfigError(f"side must be one of {SIDES}, got {side!r}")
@@ -210,6 +221,8 @@ class HandTracker:
         self.config = config or TrackerConfig()
         self.check = check
         self.marker_errors = marker_errors
+        self.model_markers = model_markers
+        self._model_mm: np.ndarray | None = None
         self._shape = _ShapeStats(n_labels, self.config.shape_horizon)
         self._pos = np.full((n_labels, 3), np.nan)
         self._last_seen = np.full((n_labels, 3), np.nan)
@@ -227,6 +240,7 @@ class HandTracker:
         self._vel[:] = 0.0
         self._t_ns = None
         self._ghosts = np.empty((0, 3))
+        self._model_mm = None
 
     @property
     def tracked(self) -> np.ndarray:
@@ -280,6 +294,13 @@ class HandTracker:
             carried, ghost = self._carry(pts, t_ns)
             if int((carried >= 0).sum()) >= cfg.min_tracked:
                 pending = (carried < 0) & ~ghost
+                if pending.any() and self._model_mm is not None and cfg.reacquire_gate_mm > 0:
+                    found = self._reacquire(pts, carried, pending)
+                    if found is not None:
+                        ok, cost, payload = self._check(found, pts)
+                        if ok:
+                            return self._accept(pts, t_ns, found, "tracked", "tracking", 0,
+                                                calls, payload)
                 if pending.any() and n >= cfg.min_points:
                     res = self.label_fn(pts, method=cfg.method, side=self.side, known=carried)
                     calls += 1
@@ -346,6 +367,32 @@ class HandTracker:
             if ok:
                 return trial, trial_payload
         return None
+
+    def _reacquire(self, pts: np.ndarray, carried: np.ndarray, pending: np.ndarray
+                   ) -> np.ndarray | None:
+        """Labels with every pending point re-acquired from the solved hand model, or None
+        when one of them is not unambiguously near a free label's modelled place.
+        """
+        cfg = self.config
+        has = carried >= 0
+        model = self._model_mm + np.median(pts[has] - self._pos[carried[has]], axis=0)
+        free = np.setdiff1d(np.flatnonzero(np.isfinite(model[:, 0])), carried[has])
+        idx = np.flatnonzero(pending)
+        if len(free) < len(idx):
+            return None
+        d2 = _sq_dist(pts[idx], model)  # (pending, M)
+        gate2 = cfg.reacquire_gate_mm**2
+        sub = d2[:, free]
+        r, c = linear_sum_assignment(np.where(sub <= gate2, sub, _BIG))
+        if len(r) < len(idx) or (sub[r, c] > gate2).any():
+            return None
+        others = d2.copy()
+        others[r, free[c]] = np.inf
+        if (others[r].min(axis=1) < cfg.reacquire_ratio**2 * sub[r, c]).any():
+            return None
+        out = carried.copy()
+        out[idx[r]] = free[c]
+        return out
 
     def _shape_snapshot(self) -> tuple[np.ndarray, np.ndarray]:
         """Shape weights (every SHAPE_REFRESH frames: spreads drift slowly), current means."""
@@ -453,6 +500,8 @@ class HandTracker:
         self._t_ns = t_ns
         self._shape.update(markers)
         self._frames_since_snapshot += 1
+        model = self.model_markers(payload) if self.model_markers and payload is not None else None
+        self._model_mm = None if model is None else np.asarray(model, dtype=np.float64)
         unlabeled = labels < 0
         if calls:  # the CNN looked at every unlabeled point this frame
             self._ghosts, self._ghost_age = pts[unlabeled], 0

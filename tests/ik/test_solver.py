@@ -167,3 +167,29 @@ def test_abduction_range_closes_as_the_mcp_flexes(right_sequence):
     free = IKSolver(model, IKConfig(abduction_flexion_m_per_rad=0.0)).solve(x, warm=False)
     walled = IKSolver(model).solve(x, warm=False)
     assert abs(walled.joint_angles_rad[i_a]) < abs(free.joint_angles_rad[i_a]) - np.radians(3)
+
+
+def test_model_markers_put_hidden_markers_where_the_hand_has_them(right_sequence):
+    solver = IKSolver(right_sequence.truth)
+    solver.solve(right_sequence.markers_mm[9], warm=False)  # seen whole one frame before
+    x = right_sequence.markers_mm[10].copy()
+    hidden = [3, 9]  # thumb tip, middle tip
+    x[hidden] = np.nan
+    res = solver.solve(x)
+    assert res.model_markers_mm.shape == (19, 3)
+    seen = res.visible
+    err = np.linalg.norm(res.model_markers_mm[seen] - x[seen], axis=1)
+    np.testing.assert_allclose(err, res.marker_errors_mm[seen], atol=1e-6)  # mm, same frame
+    # the warm start keeps the hidden fingers' last pose: the model knows where they are
+    hidden_err = np.linalg.norm(res.model_markers_mm[hidden] - right_sequence.markers_mm[10][
+        hidden], axis=1)
+    assert hidden_err.max() < 10.0
+
+
+def test_model_markers_of_a_left_hand_are_in_the_tracker_frame():
+    cal = Calibration.default()
+    seq = synthetic_hand(cal, np.random.default_rng(4), 3, scale_range=(1.0, 1.0),
+                         side="right", max_missing=0)
+    left_markers = seq.markers_mm[1] * [-1, 1, 1]
+    left = IKSolver(HandModel.build(cal, "left")).solve(left_markers, warm=False)
+    np.testing.assert_allclose(left.model_markers_mm, left_markers, atol=3.0)

@@ -259,3 +259,61 @@ def test_a_labeler_answer_is_checked(truth_labeler, demo_frames):
     tracker.reset()
     with pytest.raises(InvalidFrame, match="outside"):
         run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(15))
+
+
+class TruthModel:
+    """A plausibility check whose payload is the frame's true markers: a perfect hand model."""
+
+    def __init__(self, frames, offset_mm=0.0):
+        self.frames, self.offset, self.frame = frames, offset_mm, 0
+
+    def check(self, markers):
+        return True, 0.0, self.frames[self.frame] + self.offset
+
+    @staticmethod
+    def model_markers(payload):
+        return payload
+
+
+def run_with_model(model, truth_labeler, frames, rng):
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=model.check,
+                          model_markers=model.model_markers)
+    results = []
+    for f, frame in enumerate(frames):
+        model.frame = f
+        pts, truth = cloud(frame, rng)
+        truth_labeler.truth = truth
+        results.append((tracker.update(pts, f * DT_NS), truth))
+    return results
+
+
+def test_reappearing_markers_near_the_solved_hand_model_are_reacquired_without_the_cnn(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][:60].copy()
+    frames[20:30, [3, 6, 9]] = np.nan
+    results = run_with_model(TruthModel(demo_frames["right"][:60]), truth_labeler, frames,
+                             np.random.default_rng(3))
+    assert all(np.array_equal(r.labels, t) for r, t in results)
+    back, _ = results[30]
+    assert back.state == "tracked" and back.cnn_calls == 0
+    assert sum(r.cnn_calls for r, _ in results) == 1  # the first frame only
+
+
+def test_a_model_too_far_from_the_reappearing_markers_leaves_them_to_the_cnn(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][:40].copy()
+    frames[20:30, [3]] = np.nan
+    model = TruthModel(demo_frames["right"][:40])
+    model.frames = model.frames.copy()
+    model.frames[:, 3] += 15.0  # the model puts the thumb tip 26 mm off: beyond the gate
+    results = run_with_model(model, truth_labeler, frames, np.random.default_rng(4))
+    back, truth = results[30]
+    assert back.cnn_calls == 1 and np.array_equal(back.labels, truth)
+
+
+@pytest.mark.parametrize("kwargs", [{"reacquire_ratio": 0.5}, {"reacquire_gate_mm": -1.0}])
+def test_bad_reacquire_settings_are_rejected(kwargs):
+    with pytest.raises(TrackerConfigError):
+        TrackerConfig(**kwargs)
