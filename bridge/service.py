@@ -8,7 +8,7 @@ liveliness token
 ``handtrack/v1/alive/bridge/<bridge_id>``.
 
 Threads: Zenoh's callback stamps the receive time, decodes (a malformed payload is counted
-there) and appends the frame to a bounded queue (``queue_size``, default 2); when it is full the
+there) and appends the frame to a bounded queue (``queue_size``, default 6); when it is full the
 oldest frame is dropped and counted as ``skipped``, so a slow frame never builds latency. One
 worker thread orders the frames, runs the Pipeline and publishes. Failure modes (each counted,
 logged at most once per ``log_interval_s``, and the service keeps running): docs/service.md.

@@ -11,7 +11,7 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "retry_method": "multi",        # CNN method after a labeling fails the IK check
       "calibration": null,            # hand calibration JSON (bridge.ik), null: the default
       "ik": true,                     # solve IK (false: labeled markers only)
-      "queue_size": 2,                # frames waiting for the worker; older ones are dropped
+      "queue_size": 6,                # frames waiting for the worker; older ones are dropped
       "block": false,                 # publish poses with congestion control BLOCK, not DROP
       "max_points": 200,              # larger frames are malformed
       "max_sources": 8,               # frames of further source ids are refused
@@ -58,7 +58,7 @@ class BridgeSettings:
     retry_method: str = "multi"
     calibration: str | None = None
     ik: bool = True
-    queue_size: int = 2
+    queue_size: int = 6
     block: bool = False
     max_points: int = 200
     max_sources: int = 8

@@ -74,6 +74,10 @@ class MonitorSummary:
     bridge_ms_p50_relabel: float
     bridge_ms_p99: float
     bridge_ms_mean: float
+    wire_in_ms_p50: float
+    """Publisher's send to the bridge's receive (the marker frame's hop), median."""
+    wire_out_ms_p50: float
+    """The bridge's publish stamp to this subscriber's receive (pose encode + hop), median."""
     frames_tracking: int
     frames_relabel: int
     states: dict[str, int]
@@ -89,6 +93,7 @@ class PoseMonitor:
         self._poses: OrderedDict[int, PoseFrame] = OrderedDict()
         self.e2e_ns: list[int] = []
         self.bridge_ns: list[int] = []
+        self.wire_ns: list[tuple[int, int]] = []
         self.relabel: list[bool] = []
         self.correct: list[bool] = []
         self.states: dict[str, int] = {}
@@ -111,6 +116,7 @@ class PoseMonitor:
         """Forget what was counted (e.g. between the rates of a sweep)."""
         with self._lock:
             self.e2e_ns, self.bridge_ns, self.relabel, self.correct = [], [], [], []
+            self.wire_ns = []
             self.states, self.received = {}, 0
             self._points.clear()
             self._truth.clear()
@@ -154,6 +160,8 @@ class PoseMonitor:
             self.last = frame
             self.e2e_ns.append(now - frame.sent_timestamp_ns)
             self.bridge_ns.append(frame.bridge_publish_ns - frame.bridge_receive_ns)
+            self.wire_ns.append((frame.bridge_receive_ns - frame.sent_timestamp_ns,
+                                 now - frame.bridge_publish_ns))
             self.relabel.append(relabel)
             for h in frame.hands:
                 self.states[h.state] = self.states.get(h.state, 0) + 1
@@ -180,6 +188,7 @@ class PoseMonitor:
             e2e = np.array(self.e2e_ns, dtype=float) * 1e-6
             bridge = np.array(self.bridge_ns, dtype=float) * 1e-6
             rel = np.array(self.relabel, dtype=bool)
+            wire = np.array(self.wire_ns, dtype=float).reshape(-1, 2) * 1e-6
             correct = list(self.correct)
             states = dict(self.states)
             received = self.received
@@ -198,6 +207,8 @@ class PoseMonitor:
             bridge_ms_p50_relabel=pct(bridge[rel], 50) if len(rel) else float("nan"),
             bridge_ms_p99=pct(bridge, 99),
             bridge_ms_mean=float(bridge.mean()) if len(bridge) else float("nan"),
+            wire_in_ms_p50=pct(wire[:, 0], 50),
+            wire_out_ms_p50=pct(wire[:, 1], 50),
             frames_tracking=int((~rel).sum()),
             frames_relabel=int(rel.sum()),
             states=states,
