@@ -83,8 +83,8 @@ def make_batch(
     """A batch of images and targets from clean frames (B, M, 3) mm.
 
     Augmentation: a uniform random rotation, hand scale 0.8-1.2, 0.5 mm Gaussian noise,
-    0-5 occluded markers (never the triad for PalmP, which only runs when the triad is seen)
-    and 0-3 ghosts (see bridge.labeling.corruption.ghosts).
+    0-5 occluded markers (for PalmP at most one of the triad, as the labeler runs PalmP with
+    two triad markers seen) and 0-3 ghosts (see bridge.labeling.corruption.ghosts).
     """
     b, m, _ = frames.shape
     centre = frames.mean(axis=1, keepdims=True)
@@ -99,10 +99,10 @@ def make_batch(
     k_gh = rng.integers(0, MAX_GHOSTS + 1, size=b) if n_ghosts is None else np.full(b, n_ghosts)
     observed = np.full((b, m + MAX_GHOSTS, 3), np.nan)
     observed[:, :m] = pts
-    allowed = np.ones(m, dtype=bool)
-    if method == "palmp":
-        allowed[list(triad)] = False
-    keys = rng.random((b, m)) + np.where(allowed, 0.0, 2.0)
+    keys = rng.random((b, m))
+    if method == "palmp":  # two triad markers stay seen: the labeler places a missing third
+        keep = np.array(triad)[np.argsort(rng.random((b, 3)), axis=1)[:, :2]]
+        keys[np.arange(b)[:, None], keep] += 2.0
     ranks = np.argsort(np.argsort(keys, axis=1), axis=1)
     observed[:, :m][ranks < k_occ[:, None]] = np.nan
     for i in np.flatnonzero(k_gh):

@@ -24,8 +24,9 @@ def test_batches_are_consistent(markerset, demo_frames):
     assert b.images.shape == (32, 1, 52, 52) and b.targets.shape == (32, 19, 3)
     assert (b.truth >= 0).sum(axis=1).tolist() == [14] * 32  # 19 - 5 visible
     assert ((b.truth == -1) & np.isfinite(b.observed).all(-1)).sum(axis=1).tolist() == [3] * 32
-    # PalmP never hides the triad: it only runs when the triad is seen
-    assert np.isin(list(markerset.triad_indices), b.truth).all()
+    # PalmP hides at most one triad marker: the labeler runs it with two seen
+    seen = np.stack([np.isin(list(markerset.triad_indices), t) for t in b.truth]).sum(axis=1)
+    assert seen.min() == 2 and (seen == 2).any() and (seen == 3).any()
     # the targets of visible markers are their observed coordinates
     i, p = np.nonzero(b.truth >= 0)
     np.testing.assert_allclose(b.targets[i, b.truth[i, p]], b.observed[i, p], atol=1e-5)
