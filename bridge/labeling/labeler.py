@@ -17,7 +17,8 @@ matches each view's prediction to the points (bridge.labeling.matching):
   views wins. A triad marker farther than triad_seen_mm from its predicted place (occluded,
   or a ghost taken for it): Multi runs too and every view votes; with two triad markers seen,
   the third is placed from the triad's side lengths (nearest to the PCA view's guess) for the
-  PalmP view. No triad: PCA and Multi vote.
+  PalmP view. No triad: PCA and Multi vote. More points than markers: PalmP runs again on
+  the points its first labeling kept (ghosts out), and the lower cost wins.
 
 The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly as in training
 (bridge.train.dataset), so the networks see at run time the images they learnt on.
@@ -111,6 +112,7 @@ class Labeler:
         triad_seen_mm: float | None = 20.0,
         multi_fusion: str = "vote",
         triad_estimate: bool = True,
+        ghost_pass: bool = True,
         seed: int = 0,
     ) -> None:
         """models: {"rpa", "pca", "palmp"} -> LabelModel. gate_mm: matching gate.
@@ -118,7 +120,10 @@ class Labeler:
         triad_sides_mm: the triad check (default sides: the marker set's; pass a user's
         calibrated ones). triad_hypotheses: PalmP views tried at most. triad_seen_mm: when a
         triad marker has no point this close to where the PCA view predicts it, Multi
-        competes with the PalmP view (None: never).
+        competes with the PalmP view (None: never). multi_fusion: "vote" (all views) or
+        "cost" (the paper's cheapest view). triad_estimate: PalmP with two triad markers seen
+        places the third. ghost_pass: PalmP on more points than markers labels the points it
+        kept once more.
         """
         self.markerset = markerset or default_markerset()
         for m in models.values():
@@ -139,6 +144,7 @@ class Labeler:
             raise ValueError(f"multi_fusion must be 'vote' or 'cost', got {multi_fusion!r}")
         self.multi_fusion = multi_fusion
         self.triad_estimate = triad_estimate
+        self.ghost_pass = ghost_pass
         self.rng = np.random.default_rng(seed)
         self.times = StageTimes()
 
@@ -170,7 +176,13 @@ class Labeler:
         sides = sides or ["right"] * len(clouds)
         known = known or [None] * len(clouds)
         prepared = [self._prepare(c, s, k) for c, s, k in zip(clouds, sides, known)]
-        work = [c for c in prepared if len(c.points) >= MIN_POINTS]
+        self._run(method, [c for c in prepared if len(c.points) >= MIN_POINTS])
+        if method == "palmp" and self.ghost_pass:
+            self._without_ghosts(prepared)
+        return [self._result(c, len(p)) for c, p in zip(prepared, clouds)]
+
+    def _run(self, method: str, work: list[_Cloud]) -> None:
+        """Label every cloud of work with method (sets each cloud's ``best``)."""
         if method == "rpa":
             self._views(work, "rpa", [self._rpa_frame(c.points)[None] for c in work], "rpa")
         elif method == "pca":
@@ -186,7 +198,25 @@ class Labeler:
                 c.keep_vote(self.gate_mm)
             else:
                 c.keep_lowest()
-        return [self._result(c, len(p)) for c, p in zip(prepared, clouds)]
+
+    def _without_ghosts(self, prepared: list[_Cloud]) -> None:
+        """PalmP again on the points the first labeling kept, for clouds with more points than
+        markers and no known labels; the lower-cost labeling stays (in place in prepared).
+
+        The points left unlabeled are likely ghosts; without them the PCA frame, the triad
+        search and the images see a cleaner hand (User 4, 2 ghosts: 95.7 -> 96.7 % markers).
+        """
+        m = len(self.markerset)
+        again = [i for i, c in enumerate(prepared) if c.best is not None and c.known is None
+                 and len(c.points) > m and (c.best.labels >= 0).sum() >= MIN_POINTS]
+        subs = []
+        for i in again:
+            keep = np.flatnonzero(prepared[i].best.labels >= 0)
+            subs.append(_Cloud(prepared[i].points[keep], prepared[i].rows[keep], None))
+        self._run("palmp", subs)
+        for i, sub in zip(again, subs):
+            if sub.best.cost_mm2 < prepared[i].best.cost_mm2:
+                prepared[i] = sub
 
     def side_of(self, points_mm: np.ndarray, method: str = "pca") -> tuple[str, float]:
         """Which hand a cloud (N, 3) mm is, from geometry alone: the cloud is labeled as a

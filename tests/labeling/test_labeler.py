@@ -167,3 +167,24 @@ def test_palmp_estimates_an_occluded_triad_marker_from_the_pca_view(labeler, use
         np.testing.assert_array_equal(frame_points[-1], estimated[1])  # orients the frame too
         errors.append(np.linalg.norm(estimated[1] - truth[tri[1]]))
     assert np.median(errors) < 6.0  # mm: where the PCA network puts the hidden marker
+
+
+def test_palmp_labels_again_without_the_points_a_first_pass_left_unlabeled(labeler,
+                                                                           user4_frames):
+    plain = Labeler.from_models(MODELS, ghost_pass=False)
+    rng = np.random.default_rng(7)
+    pts, _ = unlabeled_cloud(user4_frames[11], 2, rng)  # 21 points, 19 labels
+    views = []
+    for lab in (labeler, plain):
+        lab.times.reset()
+        lab.label(pts, "palmp")
+        views.append(lab.times.views)
+    assert views[0] > views[1]  # the second pass ran
+    clean, _ = unlabeled_cloud(user4_frames[11], 0, rng)  # 19 points: no second pass
+    for lab in (labeler, plain):
+        lab.times.reset()
+        lab.label(clean, "palmp")
+    assert labeler.times.views == plain.times.views
+    frames = user4_frames[::6]
+    assert accuracy(labeler, frames, "palmp", n_ghosts=2) >= accuracy(plain, frames, "palmp",
+                                                                      n_ghosts=2)
