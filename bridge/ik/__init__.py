@@ -34,7 +34,10 @@ Public API
     solver = IKSolver(model)
     res = solver.solve(markers_mm, warm=True)         # -> IKResult
     res.ok, res.reason, res.joint_angles_rad, res.wrist_position_m, res.openxr_positions_m
-    is_plausible(res)                                 # the residual check for the tracker
+    is_plausible(res)                                 # the residual check (cold case)
+    is_plausible(res, previous=last_res, dt_s=dt)     # + the temporal tests
+    check_labeling(solver, markers_mm, res, previous=last_res, dt_s=dt, start_q=q_before)
+                                                      # + alternative fingertip labelings
     solver.reset()                                    # forget the warm start (new track)
 
 ``IKResult`` fields: ``joint_angles_rad`` (21,), ``wrist_position_m`` (3,),
@@ -69,6 +72,11 @@ _LAZY = {
     "PLAUSIBLE_MAX_SIGMA": ".plausibility",
     "MARKER_SIGMA_MM": ".plausibility",
     "PLAUSIBLE_DIP_TIE_DEG": ".plausibility",
+    "check_labeling": ".plausibility",
+    "PLAUSIBLE_MAX_INCREASE": ".plausibility",
+    "RESIDUAL_INCREASE_MM": ".plausibility",
+    "JOINT_CHANGE_DEG": ".plausibility",
+    "SWAP_MIN_GAIN": ".plausibility",
 }
 
 __all__ = ["FINGERS", "JOINTS", "JOINT_GROUPS", "JOINT_NAMES", "JointSpec", *sorted(_LAZY)]

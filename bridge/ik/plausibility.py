@@ -1,27 +1,50 @@
-"""Is a labeling kinematically possible? The IK residual decides.
+"""Is a labeling kinematically possible? The IK residual decides, helped by the previous pose.
 
-A labeling is plausible when the hand model, within its joint limits, reproduces the labeled
-markers without straining its soft terms: the RMS marker residual stays under
-``PLAUSIBLE_RMS_MM``, no DIP is pulled more than ``PLAUSIBLE_DIP_TIE_DEG`` off its tie to the
-PIP, and no marker is off by more than ``PLAUSIBLE_MAX_SIGMA`` times its usual residual
-(``MARKER_SIGMA_MM``: a fingertip is fitted to about 1.5 mm, a knuckle marker to about 3 mm,
-so a 6 mm error means more on a tip). Swapped labels (two fingertips exchanged, a thumb marker
-given to a finger) force the model into a pose that cannot reproduce them: a large error on
-the swapped markers, or a DIP bent hard against its tie.
+Three layers, each usable alone:
 
-The numbers come from han2018 Users 1-3 (training users; User 4 is held out): the per-marker
-RMS residuals after per-recording calibration, and thresholds that flag about 1 % of true
-labelings. docs/ik.md gives the detection and false-flag rates and their limits (adjacent
-fingertips of a curled hand, or a thumb tip pinching a fingertip, can be only 10-25 mm apart).
+1. **Residual** (``check_plausibility(result)``, the cold case): the hand model, within its
+   joint limits, must reproduce the labeled markers without straining its soft terms: the RMS
+   marker residual stays under ``PLAUSIBLE_RMS_MM``, no DIP is pulled more than
+   ``PLAUSIBLE_DIP_TIE_DEG`` off its tie to the PIP, and no marker is off by more than
+   ``PLAUSIBLE_MAX_SIGMA`` times its usual residual (``MARKER_SIGMA_MM``: a fingertip is fitted
+   to about 1.5 mm, a knuckle marker to about 3 mm, so a 6 mm error means more on a tip).
+2. **Temporal** (``check_plausibility(result, previous=..., dt_s=...)``): a tracker always has
+   the last accepted pose. A marker's residual is partly systematic (glove, calibration: its
+   frame-to-frame correlation is 0.2-0.6 on Users 1-3), so it persists; a swapped label raises
+   the residual of the swapped markers at once. The test flags a marker whose residual rose
+   since ``previous`` by more than ``PLAUSIBLE_MAX_INCREASE`` times its usual rise
+   (``RESIDUAL_INCREASE_MM``), and a joint that moved more than its group's limit
+   (``JOINT_CHANGE_DEG``) within ``dt_s``.
+3. **Alternatives** (``check_labeling(solver, markers_mm, result, ...)``, needs the solver):
+   when a fingertip's residual is high (``SWAP_GATE_SIGMA``), the labelings with the two nearest
+   suspect fingertips exchanged are solved as well (``SWAP_ALTERNATIVES`` solves at most,
+   ``commit=False``); a labeling that one of them explains better by more than
+   ``SWAP_MIN_GAIN`` (sum of squared per-marker sigma scores) is implausible. This is what
+   catches adjacent fingertips of a curled hand (10-25 mm apart, reachable by the model either
+   way, so that no absolute threshold separates them): the true labeling still fits better.
+
+Every number comes from han2018 Users 1-3 (training users; User 4 is held out), derived by
+``python -m bridge.evaluation.plausibility_fit`` (the temporal and alternative thresholds from
+every 3rd recording of each user: 200 recordings, 20,069 pairs of consecutive frames): the
+per-marker residuals after per-recording calibration, and thresholds set as quantiles of true
+labelings (each constant states its false-flag budget). docs/ik.md gives the detection and
+false-flag rates on User 4.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import math
+from functools import lru_cache
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from .joints import JOINT_GROUPS
 from .solver import IKResult
+
+if TYPE_CHECKING:
+    from ..markerset import MarkerSet
+    from .solver import IKSolver
 
 PLAUSIBLE_RMS_MM = 6.0
 """Largest RMS marker residual (mm) of a plausible labeling."""
@@ -42,7 +65,65 @@ MARKER_SIGMA_MM: dict[str, float] = {
 DEFAULT_SIGMA_MM = 2.5
 """The usual residual of a marker not in ``MARKER_SIGMA_MM`` (another marker set), mm."""
 
+# -- temporal ----------------------------------------------------------------------------------
+REFERENCE_DT_S = 1.0 / 120.0
+"""The frame interval the temporal thresholds were measured at (han2018: 120 Hz), seconds. A
+shorter interval is treated as this one: the residual's frame-to-frame noise does not shrink
+with the interval, so the limits stay those of one 120 Hz frame."""
+MAX_TEMPORAL_DT_S = 0.1
+"""Beyond this interval (seconds) since the previous pose, the temporal tests are skipped: the
+reference is stale (a lost and re-found hand)."""
+RESIDUAL_INCREASE_MM: dict[str, float] = {
+    "ThumbCMC": 3.19, "ThumbMCP": 2.95, "ThumbIP": 3.10, "ThumbTip": 2.27,
+    "IndexMCP": 3.22, "IndexPIP": 2.96, "IndexTip": 3.28,
+    "MiddleMCP": 3.12, "MiddlePIP": 2.93, "MiddleTip": 2.74,
+    "RingMCP": 3.01, "RingPIP": 2.67, "RingTip": 2.69,
+    "PinkyMCP": 3.51, "PinkyPIP": 3.12, "PinkyTip": 2.99,
+    "BackHand1": 3.09, "BackHand2": 2.94, "BackHand3": 3.04,
+}
+"""The usual rise of each han19 marker's residual from one frame to the next, mm: the 99th
+percentile of e_k(t) - e_k(t - 1/120 s) over true labelings (han2018 Users 1-3)."""
+DEFAULT_INCREASE_MM = 3.0
+"""The usual rise of a marker not in ``RESIDUAL_INCREASE_MM``, mm."""
+PLAUSIBLE_MAX_INCREASE = 1.67
+"""Largest rise of one marker's residual since the previous frame, in units of that marker's
+``RESIDUAL_INCREASE_MM``, at ``REFERENCE_DT_S``: the 99.7th percentile over true labelings of
+Users 1-3 (the test alone flags 0.3 % of them)."""
+INCREASE_PER_DOUBLING = 0.18
+"""How much ``PLAUSIBLE_MAX_INCREASE`` grows per doubling of the interval beyond
+``REFERENCE_DT_S`` (fitted on Users 1-3 with the previous pose 2-12 frames back, so that the
+flag rate at every such interval stays at or below the one-frame rate)."""
+JOINT_CHANGE_DEG: dict[str, float] = {"thumb": 56.0, "mcp": 54.0, "pip": 45.0, "dip": 43.0}
+"""Largest change of any joint of a group (``JOINT_GROUPS``) in one 120 Hz frame, degrees: the
+99.9th percentile over true labelings of Users 1-3, times 1.5 (a limit taken from two of the
+users flagged up to 1.45 % of the third's frames at 1.0, 0.2 % at 1.5). han2018 hands move fast
+and the IK jitters by a few degrees, so this catches gross jumps only."""
+JOINT_CHANGE_EXPONENT = 0.7
+"""The limits grow as (dt / ``REFERENCE_DT_S``) ** this beyond one frame (fitted like
+``INCREASE_PER_DOUBLING``)."""
+
+# -- alternatives --------------------------------------------------------------------------------
+TIP_JOINTS = ("thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip")
+"""The joints whose markers ``check_labeling`` exchanges (``Marker.joint``)."""
+SWAP_GATE_SIGMA = 2.49
+"""``check_labeling`` tries alternatives only when some fingertip is off by more than this many
+of its ``MARKER_SIGMA_MM`` (the 90th percentile over true labelings of Users 1-3 that pass the
+other tests: about one frame in ten costs the extra solves)."""
+SWAP_MAX_DISTANCE_MM = 35.0
+"""Only fingertips closer than this (mm) are exchanged: a swap of tips farther apart leaves a
+large residual and fails the residual test."""
+SWAP_ALTERNATIVES = 2
+"""At most this many alternatives (pairs of suspect fingertips) are solved per labeling."""
+SWAP_MIN_GAIN = 6.3
+"""A labeling is implausible when an alternative lowers the sum of squared sigma scores
+sum_k (e_k / sigma_k)^2 by more than this: the 99.9th percentile of that drop over true
+labelings of Users 1-3 that pass the other tests (the test alone flags 0.1 % of them)."""
+
 _HAN19_ORDER = tuple(MARKER_SIGMA_MM)
+_GROUP_NAMES = tuple(JOINT_GROUPS)
+_JOINT_GROUP = np.empty(sum(len(v) for v in JOINT_GROUPS.values()), dtype=int)
+for _g, _idx in enumerate(JOINT_GROUPS.values()):
+    _JOINT_GROUP[list(_idx)] = _g
 
 
 def marker_sigma_mm(names: tuple[str, ...] | list[str]) -> np.ndarray:
@@ -50,7 +131,13 @@ def marker_sigma_mm(names: tuple[str, ...] | list[str]) -> np.ndarray:
     return np.array([MARKER_SIGMA_MM.get(n, DEFAULT_SIGMA_MM) for n in names])
 
 
+def marker_increase_mm(names: tuple[str, ...] | list[str]) -> np.ndarray:
+    """The usual frame-to-frame rise (mm) of each named marker's residual."""
+    return np.array([RESIDUAL_INCREASE_MM.get(n, DEFAULT_INCREASE_MM) for n in names])
+
+
 _HAN19_SIGMA = marker_sigma_mm(_HAN19_ORDER)
+_HAN19_INCREASE = marker_increase_mm(_HAN19_ORDER)
 
 
 class Plausibility(NamedTuple):
@@ -66,20 +153,69 @@ class Plausibility(NamedTuple):
     """The largest single-marker error in units of its usual residual."""
     dip_tie_deg: float
     """The largest pull of a DIP off its tie, degrees."""
+    residual_increase: float = 0.0
+    """The largest rise of one marker's residual since the previous pose, in units of its
+    ``RESIDUAL_INCREASE_MM`` (0 when no previous pose was given or the test was skipped)."""
+    joint_change: float = 0.0
+    """The largest joint change since the previous pose as a fraction of its group's limit at
+    that interval (1 = at the limit; 0 without a previous pose)."""
+    swap_gain: float = 0.0
+    """The drop of sum_k (e_k / sigma_k)^2 that the best alternative labeling achieved
+    (``check_labeling``; 0 when none was tried)."""
+    alternatives: int = 0
+    """How many alternative labelings ``check_labeling`` solved (0 for ``check_plausibility``)."""
+
+
+def _increase_limit(dt_s: float, max_increase: float) -> float:
+    return max_increase + INCREASE_PER_DOUBLING * math.log2(max(dt_s, REFERENCE_DT_S)
+                                                            / REFERENCE_DT_S)
+
+
+def _joint_limits_rad(dt_s: float, scale: float = 1.0) -> np.ndarray:
+    """(21,) the largest plausible change of each joint within dt_s, radians."""
+    grow = (max(dt_s, REFERENCE_DT_S) / REFERENCE_DT_S) ** JOINT_CHANGE_EXPONENT
+    key = tuple(JOINT_CHANGE_DEG.get(g) for g in _GROUP_NAMES)
+    if _LIMIT_CACHE[0] != key:
+        _LIMIT_CACHE[:] = [key, np.radians(np.array(key, dtype=float))[_JOINT_GROUP]]
+    return _LIMIT_CACHE[1] * (grow * scale)
+
+
+_LIMIT_CACHE: list = [None, None]
+
+
+def residual_increase_mm(result: IKResult, previous: IKResult) -> np.ndarray:
+    """(M,) the rise of each marker's residual from ``previous`` to ``result``, mm; NaN for a
+    marker not seen in both.
+    """
+    both = np.asarray(result.visible, bool) & np.asarray(previous.visible, bool)
+    rise = np.asarray(result.marker_errors_mm, float) - np.asarray(previous.marker_errors_mm,
+                                                                   float)
+    return np.where(both, rise, np.nan)
 
 
 def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
                        max_sigma: float = PLAUSIBLE_MAX_SIGMA,
                        dip_tie_deg: float = PLAUSIBLE_DIP_TIE_DEG,
-                       sigma_mm: np.ndarray | None = None) -> Plausibility:
+                       sigma_mm: np.ndarray | None = None, *,
+                       previous: IKResult | np.ndarray | None = None,
+                       dt_s: float | None = None,
+                       max_increase: float = PLAUSIBLE_MAX_INCREASE,
+                       joint_change_scale: float = 1.0) -> Plausibility:
     """Judge an IK result; an unsolved result (ok False) is never plausible.
 
     sigma_mm: (M,) usual residual per marker; default: the han19 table when M is 19, else
     ``DEFAULT_SIGMA_MM`` for every marker.
+    previous: the last accepted result of the same hand (an ``IKResult``: residual-rise and
+    joint tests), or its (21,) joint angles in radians (joint test only); None (or a result
+    with ok False) skips the temporal tests, which leaves exactly the residual check.
+    dt_s: seconds from ``previous`` to ``result``; required with ``previous``. Intervals below
+    ``REFERENCE_DT_S`` count as that; beyond ``MAX_TEMPORAL_DT_S`` the temporal tests are
+    skipped. max_increase and joint_change_scale loosen or tighten the temporal tests.
     """
     err = np.asarray(result.marker_errors_mm, dtype=np.float64)
+    han19 = len(err) == len(_HAN19_SIGMA)
     if sigma_mm is None:
-        sigma_mm = _HAN19_SIGMA if len(err) == len(_HAN19_SIGMA) else DEFAULT_SIGMA_MM
+        sigma_mm = _HAN19_SIGMA if han19 else DEFAULT_SIGMA_MM
     scores = err / sigma_mm
     worst = int(np.argmax(scores)) if len(err) else 0
     worst_mm = float(err[worst]) if len(err) else 0.0
@@ -87,8 +223,9 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
 
     tie = float(np.degrees(np.abs(result.dip_tie_rad).max())) if len(result.dip_tie_rad) else 0.0
 
-    def verdict(ok: bool, reason: str) -> Plausibility:
-        return Plausibility(ok, reason, float(result.residual_mm), worst_mm, worst_sigma, tie)
+    def verdict(ok: bool, reason: str, rise: float = 0.0, change: float = 0.0) -> Plausibility:
+        return Plausibility(ok, reason, float(result.residual_mm), worst_mm, worst_sigma, tie,
+                            rise, change)
 
     if not result.ok:
         return verdict(False, f"not solved: {result.reason}")
@@ -99,11 +236,151 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
                               f"{worst_sigma:.1f} sigma > {max_sigma:.1f}")
     if tie > dip_tie_deg:
         return verdict(False, f"a DIP is {tie:.0f} deg off its tie to the PIP > {dip_tie_deg:.0f}")
-    return verdict(True, "")
+    if previous is None or (isinstance(previous, IKResult) and not previous.ok):
+        return verdict(True, "")
+    if dt_s is None or not (dt_s >= 0 and math.isfinite(dt_s)):
+        raise ValueError(f"dt_s (seconds since the previous pose) must be a finite number >= 0 "
+                         f"when a previous pose is given, got {dt_s!r}")
+    if dt_s > MAX_TEMPORAL_DT_S:
+        return verdict(True, "")
+
+    rise_score, k_rise, rise_mm = 0.0, -1, 0.0
+    if isinstance(previous, IKResult):
+        both = result.visible & previous.visible
+        if both.any():
+            rise = err - previous.marker_errors_mm
+            z = rise / (_HAN19_INCREASE if han19 else DEFAULT_INCREASE_MM)
+            z[~both] = -np.inf
+            k_rise = int(np.argmax(z))
+            rise_score, rise_mm = float(z[k_rise]), float(rise[k_rise])
+        prev_q = previous.joint_angles_rad
+    else:
+        prev_q = np.asarray(previous, dtype=np.float64)
+    dq = np.abs(result.joint_angles_rad - prev_q)
+    frac = dq / _joint_limits_rad(dt_s, joint_change_scale)
+    j = int(np.argmax(frac))
+    change = float(frac[j])
+    limit = _increase_limit(dt_s, max_increase)
+    if rise_score > limit:
+        return verdict(False, f"marker {k_rise}'s residual rose by {rise_mm:.1f} mm in "
+                              f"{dt_s * 1e3:.1f} ms = {rise_score:.2f} x its usual rise > "
+                              f"{limit:.2f}", rise_score, change)
+    if change > 1.0:
+        from .joints import JOINT_NAMES
+
+        return verdict(False, f"joint {JOINT_NAMES[j]} moved {np.degrees(dq[j]):.0f} deg in "
+                              f"{dt_s * 1e3:.1f} ms > its limit "
+                              f"{np.degrees(dq[j] / change):.0f} deg", rise_score, change)
+    return verdict(True, "", rise_score, change)
 
 
 def is_plausible(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
                  max_sigma: float = PLAUSIBLE_MAX_SIGMA,
-                 dip_tie_deg: float = PLAUSIBLE_DIP_TIE_DEG) -> bool:
-    """True when the labeling behind an IK result is kinematically possible."""
-    return check_plausibility(result, rms_mm, max_sigma, dip_tie_deg).ok
+                 dip_tie_deg: float = PLAUSIBLE_DIP_TIE_DEG, *,
+                 previous: IKResult | np.ndarray | None = None,
+                 dt_s: float | None = None) -> bool:
+    """True when the labeling behind an IK result is kinematically possible (see
+    ``check_plausibility``; without ``previous``, the residual check alone).
+    """
+    return check_plausibility(result, rms_mm, max_sigma, dip_tie_deg, previous=previous,
+                              dt_s=dt_s).ok
+
+
+@lru_cache(maxsize=16)
+def _tips_of(markerset: MarkerSet) -> np.ndarray:
+    return np.array([i for i, m in enumerate(markerset.markers) if m.joint in TIP_JOINTS],
+                    dtype=int)
+
+
+def tip_indices(solver: IKSolver) -> np.ndarray:
+    """Indices of the fingertip markers (``TIP_JOINTS``) in the solver's marker set."""
+    return _tips_of(solver.hand.markerset)
+
+
+def sigma_cost(result: IKResult, sigma_mm: np.ndarray | float | None = None) -> float:
+    """sum_k (e_k / sigma_k)^2 over the visible markers (the alternatives' yardstick)."""
+    err = np.asarray(result.marker_errors_mm, dtype=np.float64)
+    if sigma_mm is None:
+        sigma_mm = _HAN19_SIGMA if len(err) == len(_HAN19_SIGMA) else DEFAULT_SIGMA_MM
+    return float(np.sum((err / sigma_mm) ** 2))
+
+
+def suspect_swaps(result: IKResult, markers_mm: np.ndarray, tips: np.ndarray,
+                  gate_sigma: float = SWAP_GATE_SIGMA,
+                  max_distance_mm: float = SWAP_MAX_DISTANCE_MM,
+                  n_alternatives: int = SWAP_ALTERNATIVES) -> list[tuple[int, int]]:
+    """The fingertip pairs (marker indices) worth exchanging, most suspect first: none unless
+    some visible tip is off by more than gate_sigma sigma; then the pairs of visible tips closer
+    than max_distance_mm, ranked by the sum of their sigma scores, at most n_alternatives.
+    """
+    err = np.asarray(result.marker_errors_mm, dtype=np.float64)
+    sigma = _HAN19_SIGMA if len(err) == len(_HAN19_SIGMA) else np.full(len(err),
+                                                                         DEFAULT_SIGMA_MM)
+    vis = np.asarray(result.visible, bool)[tips]
+    z = np.where(vis, err[tips] / sigma[tips], 0.0)
+    if n_alternatives <= 0 or not (z > gate_sigma).any():
+        return []
+    x = np.asarray(markers_mm, dtype=np.float64)[tips]
+    ranked = []
+    for a in range(len(tips)):
+        for b in range(a + 1, len(tips)):
+            if vis[a] and vis[b] and np.linalg.norm(x[a] - x[b]) < max_distance_mm:
+                ranked.append((z[a] + z[b], int(tips[a]), int(tips[b])))
+    ranked.sort(key=lambda r: -r[0])
+    return [(a, b) for _, a, b in ranked[:n_alternatives]]
+
+
+def check_labeling(solver: IKSolver, markers_mm: np.ndarray, result: IKResult, *,
+                   previous: IKResult | np.ndarray | None = None, dt_s: float | None = None,
+                   start_q: np.ndarray | None = None, warm: bool = True,
+                   min_gain: float = SWAP_MIN_GAIN, gate_sigma: float = SWAP_GATE_SIGMA,
+                   max_distance_mm: float = SWAP_MAX_DISTANCE_MM,
+                   n_alternatives: int = SWAP_ALTERNATIVES) -> Plausibility:
+    """The full check: ``check_plausibility`` (residual, and temporal when ``previous`` is
+    given), then, for a labeling that passes but has a fingertip off by more than gate_sigma,
+    the alternatives: the suspect fingertip pairs exchanged (``suspect_swaps``) and solved with
+    ``solver.solve(..., warm=warm, commit=False)``. Implausible when one lowers
+    ``sigma_cost`` by more than min_gain.
+
+    markers_mm: (M, 3) the labeled markers behind ``result``, mm. start_q: the warm start the
+    candidate was solved from (``solver.q`` before that solve), so that the alternatives start
+    from the same pose; None uses the solver's current warm start (in the pipeline, where the
+    candidate is committed: the candidate's own pose). The solver's warm start is left as it
+    was. Costs nothing beyond ``check_plausibility`` on about nine labelings in ten (one
+    warm solve each, about 250 us, for each alternative on the others).
+    """
+    verdict = check_plausibility(result, previous=previous, dt_s=dt_s)
+    if not verdict.ok:
+        return verdict
+    pairs = suspect_swaps(result, markers_mm, tip_indices(solver), gate_sigma,
+                          max_distance_mm, n_alternatives)
+    if not pairs:
+        return verdict
+    x = np.asarray(markers_mm, dtype=np.float64)
+    cost = sigma_cost(result)
+    saved = solver.q if start_q is not None else None
+    best, best_pair, best_cost = -np.inf, pairs[0], cost
+    try:
+        if start_q is not None:
+            solver.seed(start_q)
+        for a, b in pairs:
+            y = x.copy()
+            y[[a, b]] = y[[b, a]]
+            alt = solver.solve(y, warm=warm, commit=False)
+            if not alt.ok:
+                continue
+            alt_cost = sigma_cost(alt)
+            if cost - alt_cost > best:
+                best, best_pair, best_cost = cost - alt_cost, (a, b), alt_cost
+    finally:
+        if saved is not None:
+            solver.seed(saved)
+    gain = float(max(best, 0.0))
+    verdict = verdict._replace(swap_gain=gain, alternatives=len(pairs))
+    if gain > min_gain:
+        names = solver.hand.markerset.names
+        a, b = best_pair
+        return verdict._replace(ok=False, reason=(
+            f"{names[a]} and {names[b]} exchanged fit better: sum of squared sigma scores "
+            f"{cost:.1f} -> {best_cost:.1f} (drop {gain:.1f} > {min_gain:.1f})"))
+    return verdict

@@ -1,10 +1,27 @@
-"""The plausibility check: swapped labels are flagged, true labels are not."""
+"""The plausibility check: swapped labels are flagged, true labels are not; the residual check
+alone without a previous pose, the temporal tests with one, the alternative labelings.
+"""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from bridge.ik import IKSolver, check_plausibility, is_plausible
+from bridge.ik import (
+    Calibration,
+    HandModel,
+    IKSolver,
+    check_labeling,
+    check_plausibility,
+    is_plausible,
+)
+from bridge.ik.plausibility import (
+    MAX_TEMPORAL_DT_S,
+    PLAUSIBLE_MAX_INCREASE,
+    REFERENCE_DT_S,
+    SWAP_MIN_GAIN,
+)
+from bridge.ik.synthetic import random_angles
 
 
 def test_true_labels_pass_and_swapped_thumb_and_little_tips_fail(right_sequence):
@@ -45,3 +62,112 @@ def test_a_dip_bent_hard_against_its_tie_is_implausible(right_sequence):
     bent = res._replace(dip_tie_rad=np.radians([0.0, 45.0, 0.0, 0.0]))
     verdict = check_plausibility(bent)
     assert not verdict.ok and "DIP" in verdict.reason and verdict.dip_tie_deg == 45.0
+
+
+# -- temporal tests and alternative labelings -------------------------------------------------
+DT = REFERENCE_DT_S
+
+
+def _two_frames(seed: int, noise_mm: float = 1.5):
+    """A random pose and the next frame (joints moved about 1 degree), glove-like noise; the
+    previous frame solved and committed. Returns solver, previous result, its q, next markers.
+    """
+    model = HandModel.build(Calibration.default(), side="right")
+    rng = np.random.default_rng(seed)
+    a = random_angles(rng, 1)[0]
+    q0 = model.configuration(np.eye(3), np.array([0.0, 0.0, 1.0]), a)
+    q1 = model.configuration(np.eye(3), np.array([0.0, 0.0, 1.0]),
+                             a + np.radians(rng.normal(0.0, 1.0, 21)))
+    x0 = model.marker_positions_mm(q0) + rng.normal(0.0, noise_mm, (19, 3))
+    x1 = model.marker_positions_mm(q1) + rng.normal(0.0, noise_mm, (19, 3))
+    solver = IKSolver(model)
+    solver.solve(x0, warm=False)
+    prev = solver.solve(x0)
+    return solver, prev, solver.q, x1
+
+
+def _swapped(x, ms, a: str, b: str):
+    y = x.copy()
+    i, j = ms.index(a), ms.index(b)
+    y[[i, j]] = y[[j, i]]
+    return y
+
+
+def test_without_a_previous_pose_the_check_is_the_residual_check(right_sequence):
+    solver = IKSolver(right_sequence.truth)
+    for x in right_sequence.markers_mm[:10]:
+        res = solver.solve(x)
+        plain = check_plausibility(res)
+        assert check_plausibility(res, previous=None) == plain
+        assert plain.residual_increase == plain.joint_change == plain.swap_gain == 0.0
+        assert is_plausible(res, previous=None) == plain.ok
+        bad = res._replace(ok=False, reason="diverged: test")
+        assert check_plausibility(bad, previous=res, dt_s=DT).reason == "not solved: diverged: test"
+
+
+def test_a_previous_pose_needs_the_interval(right_sequence):
+    solver = IKSolver(right_sequence.truth)
+    prev = solver.solve(right_sequence.markers_mm[0])
+    res = solver.solve(right_sequence.markers_mm[1])
+    with pytest.raises(ValueError, match="dt_s"):
+        check_plausibility(res, previous=prev)
+
+
+def test_true_labelings_of_a_moving_hand_pass_every_layer(right_sequence):
+    solver = IKSolver(right_sequence.truth)
+    prev = None
+    for x in right_sequence.markers_mm:
+        start = solver.q if prev is not None else None
+        res = solver.solve(x)
+        verdict = check_labeling(solver, x, res, previous=prev, dt_s=DT, start_q=start)
+        assert verdict.ok, verdict.reason
+        prev = res
+
+
+def test_a_swap_the_residual_misses_is_caught_by_the_residual_rise():
+    # ring and pinky tips of a curled hand 9 mm apart: the model reaches them either way
+    solver, prev, _, x = _two_frames(205)
+    ms = solver.hand.markerset
+    res = solver.solve(x)
+    assert check_plausibility(res, previous=prev, dt_s=DT).ok
+    sw = solver.solve(_swapped(x, ms, "RingTip", "PinkyTip"), commit=False)
+    assert is_plausible(sw)  # the residual check alone passes it
+    verdict = check_plausibility(sw, previous=prev, dt_s=DT)
+    assert not verdict.ok and "residual rose" in verdict.reason
+    assert verdict.residual_increase > PLAUSIBLE_MAX_INCREASE
+    # the same rise over a longer interval, or from a stale reference, is not flagged
+    assert check_plausibility(sw, previous=prev, dt_s=MAX_TEMPORAL_DT_S * 2).ok
+
+
+def test_a_swap_only_the_alternative_labeling_reveals():
+    # ring and pinky tips 24 mm apart: residual and residual rise pass, the true labeling
+    # (the swap undone) fits far better
+    solver, prev, q_before, x = _two_frames(58)
+    ms = solver.hand.markerset
+    res = solver.solve(x)
+    assert check_labeling(solver, x, res, previous=prev, dt_s=DT, start_q=q_before).ok
+    y = _swapped(x, ms, "RingTip", "PinkyTip")
+    sw = solver.solve(y, commit=False)
+    assert is_plausible(sw) and check_plausibility(sw, previous=prev, dt_s=DT).ok
+    q_after_commit = solver.q
+    verdict = check_labeling(solver, y, sw, previous=prev, dt_s=DT, start_q=q_before)
+    assert not verdict.ok and "RingTip and PinkyTip exchanged" in verdict.reason
+    assert verdict.swap_gain > SWAP_MIN_GAIN and verdict.alternatives >= 1
+    assert np.array_equal(solver.q, q_after_commit)  # the warm start is left as it was
+    # the cold case (no previous pose) tries the alternatives too
+    assert not check_labeling(solver, y, sw).ok
+
+
+def test_a_joint_jump_beyond_its_limit_is_implausible(right_sequence):
+    from bridge.ik import JOINT_NAMES
+
+    solver = IKSolver(right_sequence.truth)
+    res = solver.solve(right_sequence.markers_mm[0])
+    jumped = res.joint_angles_rad.copy()
+    jumped[JOINT_NAMES.index("index_mcp_flexion")] -= np.radians(70.0)
+    verdict = check_plausibility(res, previous=jumped, dt_s=DT)
+    assert not verdict.ok and "index_mcp_flexion" in verdict.reason
+    assert verdict.joint_change > 1.0
+    assert not is_plausible(res, previous=jumped, dt_s=DT)
+    assert check_plausibility(res, previous=jumped, dt_s=10 * DT).ok  # 70 deg in 83 ms is fine
+    assert check_plausibility(res, previous=res.joint_angles_rad, dt_s=DT).ok
