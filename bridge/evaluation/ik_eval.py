@@ -4,13 +4,22 @@ Synthetic (``--synthetic N``): N frames of hands of random size (x0.8-1.2) and s
 within the limits (``bridge.ik.synthetic``), 0.5 mm marker noise and 0-3 missing markers per
 frame. Each hand is calibrated on 120 frames of its own (the "first second"), then solved
 warm frame by frame; every 10th frame is also solved cold. Reports joint-angle errors against
-the truth (median, p95, per group, the DIP apart), residuals and timings.
+the truth (median, p95, per group, the DIP apart), residuals and timings, and the swap test
+below (full check and residual-only; the frame interval is 1/120 s).
 
 Data (``--data PATH ...``): each recording is calibrated on its first second (at most half of
 it) and solved warm on the rest; reports the RMS marker residual, cold-start residuals on every
-10th frame, and the swap test: two random fingertip labels exchanged in every frame must be
-flagged by ``bridge.ik.is_plausible`` (``swap_detection_rate``; the flag rate on the unswapped
-frames is ``false_flag_rate``).
+10th frame, and the swap test: in every frame two random fingertip labels are exchanged and
+solved warm (from the true pose, ``commit=False``); the swapped labeling must be flagged, the
+true one not. Three checks are scored on the same swaps (``bridge.ik.plausibility``):
+``swap_detection_rate`` / ``false_flag_rate``: the full ``check_labeling`` (residual, temporal,
+alternative labelings solved from the previous frame's pose); ``..._temporal``:
+``check_plausibility`` with the previous pose; ``..._residual_only``: without it (the cold
+case). The previous pose of a check is the last true frame that check accepted, as a tracker
+keeps it, and dt_s the frames since then over the rate. ``cold_swap_detection_rate``: the swap
+solved cold on every 10th frame, ``check_labeling`` without a previous pose.
+``alternative_solves_per_frame`` and ``us_per_check_*`` give what the full check costs on true
+frames (on top of the solve).
 
 Timings are per hand per frame, one thread, medians of ``time.perf_counter_ns`` around
 ``IKSolver.solve``.
@@ -68,6 +77,10 @@ def _pct(v: list[float] | np.ndarray, q: float) -> float | None:
     return float(np.percentile(v, q)) if len(v) else None
 
 
+def _mean(v: list) -> float | None:
+    return float(np.mean(v)) if len(v) else None
+
+
 def _rms(values: list[np.ndarray]) -> float | None:
     v = np.concatenate(values) if values else np.empty(0)
     return float(np.sqrt(np.mean(v ** 2))) if len(v) else None
@@ -76,7 +89,7 @@ def _rms(values: list[np.ndarray]) -> float | None:
 # -- synthetic --------------------------------------------------------------------------------
 def evaluate_synthetic(n_frames: int, seed: int, frames_per_hand: int = 500) -> dict:
     """Joint-angle, residual and timing statistics on n_frames synthetic frames."""
-    from ..ik import JOINT_GROUPS, Calibration, HandModel, IKSolver, is_plausible
+    from ..ik import JOINT_GROUPS, Calibration, HandModel, IKSolver, check_labeling, is_plausible
     from ..ik.geometry import quat_xyzw_to_matrix
     from ..ik.synthetic import observe, synthetic_hand
 
@@ -86,6 +99,7 @@ def evaluate_synthetic(n_frames: int, seed: int, frames_per_hand: int = 500) -> 
     tips = np.array([i for i, m in enumerate(ms.markers) if m.joint in TIP_JOINTS])
     errs, cold_errs, resid, warm_us, cold_us, iters = [], [], [], [], [], []
     wrist_mm, wrist_deg, swapped_flag, clean_flag, failed = [], [], [], [], 0
+    swapped_flag_res, clean_flag_res = [], []
     done, hands = 0, 0
     while done < n_frames:
         n = min(frames_per_hand, n_frames - done)
@@ -95,7 +109,9 @@ def evaluate_synthetic(n_frames: int, seed: int, frames_per_hand: int = 500) -> 
         cal = Calibration.estimate(cal_x, ms, side=seq.truth.side)
         solver = IKSolver(HandModel.build(cal, side=seq.truth.side))
         cold_solver = IKSolver(solver.hand)
+        last = None  # (result, frame) of the last frame the full check accepted
         for f in range(n):
+            start_q = solver.q if f else None
             res, us = _timed(solver, seq.markers_mm[f], warm=True)
             warm_us.append(us)
             iters.append(res.iterations)
@@ -113,9 +129,18 @@ def evaluate_synthetic(n_frames: int, seed: int, frames_per_hand: int = 500) -> 
             r_est = quat_xyzw_to_matrix(res.wrist_orientation_xyzw)
             cos = np.clip((np.trace(r_true.T @ r_est) - 1) / 2, -1, 1)
             wrist_deg.append(np.degrees(np.arccos(cos)))
-            clean_flag.append(not is_plausible(res))
-            sw = solver.solve(_swap_tips(seq.markers_mm[f], tips, rng), warm=True, commit=False)
-            swapped_flag.append(not is_plausible(sw))
+            prev, dt = (None, None) if last is None else (last[0], (f - last[1]) / 120.0)
+            clean_flag_res.append(not is_plausible(res))
+            ok = check_labeling(solver, seq.markers_mm[f], res, previous=prev, dt_s=dt,
+                                start_q=start_q).ok
+            clean_flag.append(not ok)
+            swapped = _swap_tips(seq.markers_mm[f], tips, rng)
+            sw = solver.solve(swapped, warm=True, commit=False)
+            swapped_flag_res.append(not is_plausible(sw))
+            swapped_flag.append(not check_labeling(solver, swapped, sw, previous=prev, dt_s=dt,
+                                                   start_q=start_q).ok)
+            if ok:
+                last = (res, f)
             if f % COLD_EVERY == 0:
                 cres, cus = _timed(cold_solver, seq.markers_mm[f], warm=False)
                 cold_us.append(cus)
@@ -143,15 +168,17 @@ def evaluate_synthetic(n_frames: int, seed: int, frames_per_hand: int = 500) -> 
         "iterations_warm_median": _pct(iters, 50),
         "us_per_frame_warm": _pct(warm_us, 50),
         "us_per_frame_cold": _pct(cold_us, 50),
-        "swap_detection_rate": float(np.mean(swapped_flag)) if swapped_flag else None,
-        "false_flag_rate": float(np.mean(clean_flag)) if clean_flag else None,
+        "swap_detection_rate": _mean(swapped_flag),
+        "false_flag_rate": _mean(clean_flag),
+        "swap_detection_rate_residual_only": _mean(swapped_flag_res),
+        "false_flag_rate_residual_only": _mean(clean_flag_res),
     }
 
 
 # -- recordings -------------------------------------------------------------------------------
 def evaluate_recording(path: Path, seed: int) -> dict:
     """Calibrate on the first second of one recording, solve the rest; raw per-frame arrays."""
-    from ..ik import Calibration, HandModel, IKSolver, check_plausibility
+    from ..ik import Calibration, HandModel, IKSolver, check_labeling, check_plausibility
     from ..recordings import load_recording
 
     rng = np.random.default_rng(seed)
@@ -166,8 +193,20 @@ def evaluate_recording(path: Path, seed: int) -> dict:
     tips = np.array([i for i, m in enumerate(ms.markers) if m.joint in TIP_JOINTS])
     out: dict[str, list] = {k: [] for k in (
         "resid", "rms", "max", "warm_us", "cold_us", "cold_rms", "iters", "clean_flag",
-        "swap_flag", "swap_rms", "swap_max", "cold_swap_flag", "failed")}
+        "swap_flag", "swap_rms", "swap_max", "cold_swap_flag", "failed", "check_us", "alt_solves",
+        "clean_flag_residual", "swap_flag_residual", "clean_flag_temporal", "swap_flag_temporal",
+        "cold_swap_flag_residual")}
+    # the previous pose of each check: the last true frame that check accepted, as a tracker
+    # keeps it (None before the first); seconds are frame counts / rate
+    last: dict[str, tuple[object, int] | None] = {"temporal": None, "full": None}
+    dt_frame = 1.0 / rec.rate_hz
+
+    def reference(mode: str, f: int) -> tuple[object, float | None]:
+        ref = last[mode]
+        return (None, None) if ref is None else (ref[0], (f - ref[1]) * dt_frame)
+
     for f in range(n_cal, len(x)):
+        start_q = solver.q if f > n_cal else None
         res, us = _timed(solver, x[f], warm=True)
         out["warm_us"].append(us)
         out["iters"].append(res.iterations)
@@ -178,18 +217,38 @@ def evaluate_recording(path: Path, seed: int) -> dict:
         p = check_plausibility(res)
         out["rms"].append(p.rms_mm)
         out["max"].append(p.max_mm)
-        out["clean_flag"].append(not p.ok)
+        out["clean_flag_residual"].append(not p.ok)
+        prev_t, dt_t = reference("temporal", f)
+        prev_f, dt_f = reference("full", f)
+        pt = check_plausibility(res, previous=prev_t, dt_s=dt_t)
+        out["clean_flag_temporal"].append(not pt.ok)
+        t0 = time.perf_counter_ns()
+        pf = check_labeling(solver, x[f], res, previous=prev_f, dt_s=dt_f, start_q=start_q)
+        out["check_us"].append((time.perf_counter_ns() - t0) / 1e3)
+        out["alt_solves"].append(pf.alternatives)
+        out["clean_flag"].append(not pf.ok)
         swapped = _swap_tips(x[f], tips, rng)
-        sp = check_plausibility(solver.solve(swapped, warm=True, commit=False))
-        out["swap_flag"].append(not sp.ok)
+        sw = solver.solve(swapped, warm=True, commit=False)
+        sp = check_plausibility(sw)
+        out["swap_flag_residual"].append(not sp.ok)
+        out["swap_flag_temporal"].append(
+            not check_plausibility(sw, previous=prev_t, dt_s=dt_t).ok)
+        out["swap_flag"].append(not check_labeling(solver, swapped, sw, previous=prev_f,
+                                                   dt_s=dt_f, start_q=start_q).ok)
         out["swap_rms"].append(sp.rms_mm)
         out["swap_max"].append(sp.max_mm)
+        if pt.ok:
+            last["temporal"] = (res, f)
+        if pf.ok:
+            last["full"] = (res, f)
         if f % COLD_EVERY == 0:
             cres, cus = _timed(cold_solver, x[f], warm=False)
             out["cold_us"].append(cus)
             out["cold_rms"].append(cres.residual_mm if cres.ok else np.nan)
+            csw = cold_solver.solve(swapped, warm=False)
+            out["cold_swap_flag_residual"].append(not check_plausibility(csw).ok)
             out["cold_swap_flag"].append(
-                not check_plausibility(cold_solver.solve(swapped, warm=False)).ok)
+                not check_labeling(cold_solver, swapped, csw, warm=False).ok)
     out["calibration_residual_mm"] = cal.info.get("residual_after_mm")
     return out
 
@@ -226,9 +285,17 @@ def evaluate_data(paths: list[str], seed: int) -> dict:
         "us_per_frame_warm": _pct(pooled["warm_us"], 50),
         "us_per_frame_cold": _pct(pooled["cold_us"], 50),
         "swap_detection_rate": float(flag.mean()) if len(flag) else None,
-        "cold_swap_detection_rate": float(np.mean(pooled["cold_swap_flag"]))
-        if pooled.get("cold_swap_flag") else None,
-        "false_flag_rate": float(np.mean(pooled["clean_flag"])),
+        "false_flag_rate": _mean(pooled["clean_flag"]),
+        "swap_detection_rate_temporal": _mean(pooled["swap_flag_temporal"]),
+        "false_flag_rate_temporal": _mean(pooled["clean_flag_temporal"]),
+        "swap_detection_rate_residual_only": _mean(pooled["swap_flag_residual"]),
+        "false_flag_rate_residual_only": _mean(pooled["clean_flag_residual"]),
+        "cold_swap_detection_rate": _mean(pooled.get("cold_swap_flag", [])),
+        "cold_swap_detection_rate_residual_only": _mean(pooled.get("cold_swap_flag_residual",
+                                                                   [])),
+        "alternative_solves_per_frame": _mean(pooled["alt_solves"]),
+        "us_per_check_mean": _mean(pooled["check_us"]),
+        "us_per_check_p99": _pct(pooled["check_us"], 99),
         "swap_rms_median_mm": _pct(pooled["swap_rms"], 50),
         "swap_max_p5_mm": _pct(pooled["swap_max"], 5),
     }

@@ -23,6 +23,7 @@ def test_synthetic_json_has_the_keys(tmp_path):
         assert data[key] is not None, key
     assert data["median_joint_error_deg"] < 5
     assert data["synthetic"]["frames"] == 40
+    assert data["synthetic"]["swap_detection_rate_residual_only"] is not None
 
 
 def test_data_mode_on_a_trc(tmp_path):
@@ -46,6 +47,14 @@ def test_data_mode_on_a_trc(tmp_path):
     assert data["data"]["frames"] == 180  # 300 - the first second
     assert data["rms_residual_mm"] < 2.5
     assert data["median_joint_error_deg"] is None  # no ground truth on recordings
+    for key in ("swap_detection_rate", "swap_detection_rate_temporal",
+                "swap_detection_rate_residual_only", "false_flag_rate",
+                "false_flag_rate_temporal", "false_flag_rate_residual_only",
+                "cold_swap_detection_rate", "alternative_solves_per_frame"):
+        assert 0.0 <= data["data"][key] <= 1.0 or key == "alternative_solves_per_frame", key
+    # the layers only add flags: the full check flags at least what the residual check does
+    assert data["data"]["swap_detection_rate"] >= data["data"]["swap_detection_rate_residual_only"]
+    assert data["data"]["false_flag_rate"] <= data["data"]["false_flag_rate_residual_only"] + 0.02
 
 
 def test_missing_data_path_is_a_clear_error(capsys, tmp_path):
