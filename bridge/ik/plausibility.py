@@ -208,9 +208,10 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
     previous: the last accepted result of the same hand (an ``IKResult``: residual-rise and
     joint tests), or its (21,) joint angles in radians (joint test only); None (or a result
     with ok False) skips the temporal tests, which leaves exactly the residual check.
-    dt_s: seconds from ``previous`` to ``result``; required with ``previous``. Intervals below
-    ``REFERENCE_DT_S`` count as that; beyond ``MAX_TEMPORAL_DT_S`` the temporal tests are
-    skipped. max_increase and joint_change_scale loosen or tighten the temporal tests.
+    dt_s: seconds from ``previous`` to ``result``; required with ``previous`` (ValueError when
+    missing). Intervals below ``REFERENCE_DT_S`` count as that; beyond ``MAX_TEMPORAL_DT_S``, or
+    negative or not finite (a clock glitch), the temporal tests are skipped. max_increase and
+    joint_change_scale loosen or tighten the temporal tests.
     """
     err = np.asarray(result.marker_errors_mm, dtype=np.float64)
     han19 = len(err) == len(_HAN19_SIGMA)
@@ -238,10 +239,9 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
         return verdict(False, f"a DIP is {tie:.0f} deg off its tie to the PIP > {dip_tie_deg:.0f}")
     if previous is None or (isinstance(previous, IKResult) and not previous.ok):
         return verdict(True, "")
-    if dt_s is None or not (dt_s >= 0 and math.isfinite(dt_s)):
-        raise ValueError(f"dt_s (seconds since the previous pose) must be a finite number >= 0 "
-                         f"when a previous pose is given, got {dt_s!r}")
-    if dt_s > MAX_TEMPORAL_DT_S:
+    if dt_s is None:
+        raise ValueError("dt_s (seconds since the previous pose) is required with a previous pose")
+    if not 0.0 <= dt_s <= MAX_TEMPORAL_DT_S:  # stale, backwards or NaN: nothing to compare
         return verdict(True, "")
 
     rise_score, k_rise, rise_mm = 0.0, -1, 0.0

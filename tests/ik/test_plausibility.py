@@ -111,6 +111,9 @@ def test_a_previous_pose_needs_the_interval(right_sequence):
     res = solver.solve(right_sequence.markers_mm[1])
     with pytest.raises(ValueError, match="dt_s"):
         check_plausibility(res, previous=prev)
+    # a clock glitch (backwards, NaN) leaves the residual check, never an exception
+    for dt in (-DT, float("nan"), float("inf")):
+        assert check_plausibility(res, previous=prev, dt_s=dt) == check_plausibility(res)
 
 
 def test_true_labelings_of_a_moving_hand_pass_every_layer(right_sequence):
