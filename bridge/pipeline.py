@@ -38,6 +38,9 @@ log = logging.getLogger(__name__)
 class HandIK(Protocol):
     """IK of one hand: the tracker's plausibility check, and the pose of an accepted result."""
 
+    frame_time_s: float
+    """Tracker time of the frame being checked, seconds (set by the pipeline every frame)."""
+
     def check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
         """Solve markers (M, 3) mm (NaN missing); (plausible, residual mm, result)."""
         ...
@@ -171,6 +174,8 @@ class Pipeline:
             hands.reset()
             out = tuple(HandPoseOut.lost(s, n_markers) for s in self.settings.sides)
         else:
+            for ik in hands.iks.values():
+                ik.frame_time_s = raw.tracker_timestamp_ns * 1e-9
             errors = hands.scene.errors
             frames = hands.scene.update(pts, raw.tracker_timestamp_ns)
             info.labeling_errors = hands.scene.errors - errors
@@ -230,12 +235,17 @@ class PinocchioIK:
         self._ik = ik
         self.solver = ik.IKSolver(ik.HandModel.build(cal, side=side))
         self._warm = False
+        self._last: tuple[Any, float] | None = None  # last accepted result, its frame time (s)
+        self.frame_time_s = 0.0
+        """The tracker time (s) of the frame being checked; the pipeline sets it per frame."""
         self.busy_ns = 0
         """Time spent in check since start, ns (for the status)."""
         self.solves = 0
 
     def check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
-        """Solve; plausible when the solve passes ``bridge.ik.is_plausible``.
+        """Solve; plausible when the solve passes ``bridge.ik.check_labeling``: the residual,
+        the temporal tests against the last accepted pose (``frame_time_s`` apart) and, for a
+        fingertip that fits badly, the nearest fingertip exchanges solved as alternatives.
 
         Too few markers to solve says nothing against the labels: plausible, and the pose
         keeps the last good one (state ``too_few_markers``). A rejected labeling does not
@@ -253,9 +263,13 @@ class PinocchioIK:
         res = self.solver.solve(markers_mm, warm=True)
         if not res.ok and str(res.reason).startswith("too_few_markers"):
             return True, 0.0, res
-        ok = bool(self._ik.is_plausible(res))
+        last = self._last
+        ok = bool(self._ik.check_labeling(
+            self.solver, markers_mm, res, previous=None if last is None else last[0],
+            dt_s=None if last is None else self.frame_time_s - last[1], start_q=prev).ok)
         if ok:
             self._warm = True
+            self._last = (res, self.frame_time_s)
         elif prev is not None:
             self.solver.seed(prev)
         else:
@@ -287,9 +301,10 @@ class PinocchioIK:
         }
 
     def reset(self) -> None:
-        """Forget the warm start."""
+        """Forget the warm start and the last accepted pose."""
         self.solver.reset()
         self._warm = False
+        self._last = None
 
 
 def pinocchio_ik_factory(settings: BridgeSettings) -> IKFactory:

@@ -106,3 +106,23 @@ def test_warm_up_runs_labeler_and_prepares_the_first_source(reference_labeler, d
     spare = pipe._spare
     pipe.process(raw, 0)
     assert pipe._spare is None and pipe._sources["t"] is spare
+
+
+def test_the_ik_check_compares_each_frame_with_the_last_accepted_pose(reference_labeler,
+                                                                      demo_frames):
+    from importlib import resources
+
+    from bridge.pipeline import pinocchio_ik_factory
+
+    cal = resources.files("bridge").joinpath("data/han2018_user4_ik_calibration.json")
+    settings = BridgeSettings(sides=("left", "right"), calibration=str(cal))
+    pipe = Pipeline(settings, reference_labeler.label, pinocchio_ik_factory(settings))
+    frames = raw_frames(demo_frames, 20, np.random.default_rng(4))
+    for raw, _ in frames:
+        pipe.process(raw, 0)
+    last_t = frames[-1][0].tracker_timestamp_ns * 1e-9
+    for ik in pipe._sources["t"].iks.values():
+        assert ik.frame_time_s == last_t
+        assert ik._last is not None and ik._last[1] == last_t  # the temporal tests are on
+        ik.reset()
+        assert ik._last is None
