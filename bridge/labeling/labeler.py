@@ -247,7 +247,9 @@ class Labeler:
         t0 = time.perf_counter_ns()
         for c in clouds:
             hyps = self._triad_hypotheses(c, tri)
-            if hyps:
+            if len(hyps) == 1:
+                frames.append(palm_frames(hyps[0][1][None], hyps[0][0][None]))
+            elif hyps:
                 frames.append(np.concatenate([palm_frames(p[None], t[None]) for t, p in hyps]))
             else:
                 frames.append(None)
@@ -271,10 +273,9 @@ class Labeler:
         points fail the side-length check, combinations of the two nearest points to each;
         where none passes, the best geometric triangle match (bridge.labeling.triad).
         """
-        hyps = [(c.points[list(h)], c.points) for h in self._triad_indices(c, tri)]
-        if c.triad_doubtful and self.triad_estimate and c.predicted is not None:
-            diff = c.points[None] - c.predicted[list(tri), None]
-            d = np.sqrt(np.einsum("tnk,tnk->tn", diff, diff))
+        d = self._triad_distances(c, tri)
+        hyps = [(c.points[list(h)], c.points) for h in self._triad_indices(c, d)]
+        if c.triad_doubtful and self.triad_estimate and d is not None:
             first = d.argmin(axis=1)
             seen = d[[0, 1, 2], first] <= self.triad_seen_mm
             distinct = len(set(first[seen].tolist())) == seen.sum()
@@ -285,14 +286,21 @@ class Labeler:
                 hyps.insert(0, (est, np.concatenate([c.points, est[[missing]]])))
         return hyps[: self.triad_hypotheses]
 
-    def _triad_indices(self, c: _Cloud, tri: tuple[int, int, int]) -> list[tuple[int, ...]]:
-        """Point indices of triads among the points (see _triad_hypotheses)."""
+    @staticmethod
+    def _triad_distances(c: _Cloud, tri: tuple[int, int, int]) -> np.ndarray | None:
+        """(3, n) mm from where the PCA view predicts each triad marker to every point."""
+        if c.predicted is None or len(c.points) < 3:
+            return None
+        diff = c.points[None] - c.predicted[list(tri), None]
+        return np.sqrt(np.einsum("tnk,tnk->tn", diff, diff))
+
+    def _triad_indices(self, c: _Cloud, d: np.ndarray | None) -> list[tuple[int, ...]]:
+        """Point indices of triads among the points (see _triad_hypotheses); d: the
+        distances of ``_triad_distances``.
+        """
         hyps: list[tuple[int, ...]] = []
-        if c.predicted is not None and len(c.points) >= 3:
-            diff = c.points[None] - c.predicted[list(tri), None]
-            d = np.sqrt(np.einsum("tnk,tnk->tn", diff, diff))  # (3, n) mm
-            near = np.argsort(d, axis=1)[:, :2]
-            first = near[:, 0]
+        if d is not None:
+            first = d.argmin(axis=1)
             # a triad marker is not where the PCA view expects it: occluded, or a ghost nearby
             c.triad_doubtful = (self.triad_seen_mm is not None
                                 and d[[0, 1, 2], first].max() > self.triad_seen_mm)
@@ -300,6 +308,7 @@ class Labeler:
             if distinct and self._triad_error(c.points[first]) <= self.triad_tol_mm:
                 hyps.append(tuple(int(i) for i in first))
             if len(hyps) < self.triad_hypotheses:
+                near = np.argsort(d, axis=1)[:, :2]
                 combos = np.array(np.meshgrid(*near, indexing="ij")).reshape(3, -1).T
                 combos = combos[(combos[:, 0] != combos[:, 1]) & (combos[:, 1] != combos[:, 2])
                                 & (combos[:, 0] != combos[:, 2])]
