@@ -33,7 +33,13 @@ models:                             ## train and export the shipped models (hour
 	  --init-from runs/rpa/best.pt --out runs/rpa2
 	$(BIN)/handbridge train --method rpa --epochs 8 --lr 5e-4 --threads 2 \
 	  --init-from runs/rpa2/best.pt --out runs/rpa3
-	for r in palmp pca rpa3; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
+	$(BIN)/handbridge train --method rpa --epochs 20 --lr 5e-4 --threads 2 \
+	  --init-from runs/rpa3/best.pt --out runs/rpa4
+	$(BIN)/handbridge train --method rpa --epochs 14 --lr 3e-4 --threads 2 \
+	  --init-from runs/rpa4/best.pt --out runs/rpa5
+	$(BIN)/handbridge train --method palmp --epochs 12 --lr 5e-4 --threads 2 \
+	  --init-from runs/palmp/best.pt --out runs/palmp2
+	for r in palmp2 pca rpa5; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
 
 figures: install                    ## the README's labeling tables and plots (docs/figures)
 	$(BIN)/handbridge figures --data ../shared/data/han2018/User4 --out docs/figures

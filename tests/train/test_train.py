@@ -54,3 +54,24 @@ def test_train_resume_export_and_label(tmp_path, demo_frames):
     labeler = Labeler({"pca": model, "rpa": model, "palmp": model})
     result = labeler.label(user4_frames[0], "pca")
     assert result.labels.shape == (19,) and result.method == "pca"
+
+
+def test_quantized_models_label_like_the_originals(tmp_path, demo_frames):
+    pytest.importorskip("onnx")
+    from bridge.labeling.corruption import unlabeled_cloud
+    from bridge.labeling.model import DEFAULT_MODELS
+    from bridge.train.quantize import quantize_models
+
+    files = quantize_models(DEFAULT_MODELS, tmp_path)
+    assert sorted(f.name for f in files) == ["palmp.onnx", "pca.onnx", "rpa.onnx"]
+    assert "quantization" in json.loads((tmp_path / "palmp.json").read_text())
+    size = (DEFAULT_MODELS / "palmp.onnx").stat().st_size
+    assert (tmp_path / "palmp.onnx").stat().st_size < size / 2
+    fp32, int8 = Labeler.from_models(DEFAULT_MODELS), Labeler.from_models(tmp_path)
+    rng = np.random.default_rng(0)
+    same = 0
+    frames = demo_frames["right"][::30]
+    for f in frames:
+        pts, _ = unlabeled_cloud(f, 0, rng)
+        same += np.array_equal(fp32.label(pts).labels, int8.label(pts).labels)
+    assert same >= len(frames) - 1
