@@ -11,26 +11,14 @@ from bridge.ik import Calibration, HandModel
 from bridge.ik.synthetic import observe, trajectory
 
 
-def _write_trc(path, x, names) -> None:
-    lines = ["PathFileType\t4\t(X/Y/Z)\t" + path.name,
-             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
-             "OrigDataStartFrame\tOrigNumFrames",
-             f"120\t120\t{len(x)}\t{len(names)}\tmm\t120\t1\t{len(x)}",
-             "Frame#\tTime\t" + "\t\t\t".join(names),
-             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(len(names))), ""]
-    lines += [f"{f + 1}\t{f / 120:.5f}\t" + "\t".join(f"{v:.3f}" for v in frame.ravel())
-              for f, frame in enumerate(x)]
-    path.write_text("\n".join(lines) + "\n")
-
-
-def test_derive_gives_every_threshold_with_its_rate(tmp_path):
+def test_derive_gives_every_threshold_with_its_rate(tmp_path, write_trc):
     for i, (scale, side) in enumerate(((1.0, "right"), (1.1, "left"))):
         model = HandModel.build(Calibration.default().scaled(scale), "right")
         rng = np.random.default_rng(i)
         x = observe(model, trajectory(model, rng, 260), rng, noise_mm=1.5, max_missing=0)
         if side == "left":
             x[..., 0] *= -1
-        _write_trc(tmp_path / f"take{i}_{side}.trc", x, model.markerset.names)
+        write_trc(tmp_path / f"take{i}_{side}.trc", x, model.markerset.names)
     out = derive([str(tmp_path)], every=1)
     assert out["recordings"] == 2 and out["frames_lag1"] > 200
     assert len(out["RESIDUAL_INCREASE_MM"]) == 19

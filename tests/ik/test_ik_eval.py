@@ -26,21 +26,13 @@ def test_synthetic_json_has_the_keys(tmp_path):
     assert data["synthetic"]["swap_detection_rate_residual_only"] is not None
 
 
-def test_data_mode_on_a_trc(tmp_path):
+def test_data_mode_on_a_trc(tmp_path, write_trc):
     model = HandModel.build(Calibration.default().scaled(1.1), "right")
     rng = np.random.default_rng(0)
     x = observe(model, trajectory(model, rng, 300), rng, noise_mm=1.0, max_missing=0)
     path = tmp_path / "take_right.trc"
     names = model.markerset.names
-    lines = ["PathFileType\t4\t(X/Y/Z)\ttake_right.trc",
-             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
-             "OrigDataStartFrame\tOrigNumFrames",
-             f"120\t120\t{len(x)}\t{len(names)}\tmm\t120\t1\t{len(x)}",
-             "Frame#\tTime\t" + "\t\t\t".join(names),
-             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(len(names))), ""]
-    lines += [f"{f + 1}\t{f / 120:.5f}\t" + "\t".join(f"{v:.3f}" for v in frame.ravel())
-              for f, frame in enumerate(x)]
-    path.write_text("\n".join(lines) + "\n")
+    write_trc(path, x, names)
     out = tmp_path / "ik.json"
     assert main(["eval-ik", "--data", str(path), "--json", str(out)]) == 0
     data = json.loads(out.read_text())
