@@ -529,6 +529,7 @@ def _refine(cal: Calibration, frames: np.ndarray, ms: MarkerSet, n_frames: int,
     obs = frames[pick] * 1e3
     qs: list[np.ndarray | None] = [None] * len(obs)
     history = []
+    start = cal
     for r in range(rounds + 1):
         solver = IKSolver(HandModel.build(cal, side="right"))
         rms = []
@@ -540,21 +541,27 @@ def _refine(cal: Calibration, frames: np.ndarray, ms: MarkerSet, n_frames: int,
         history.append(float(np.sqrt(np.mean(np.square(rms)))))
         if r == rounds:
             break
-        cal = _linear_fit(cal, solver.hand, qs, obs * 1e-3, prior_mm * 1e-3)
+        # frames the IK fits badly (a finger in the wrong local minimum) would teach the fit
+        # that wrong pose: only the well-fitted ones count
+        good = np.asarray(rms) <= max(2.0 * float(np.median(rms)), 1.0)
+        cal = _linear_fit(cal, solver.hand, [q for q, g in zip(qs, good) if g], obs[good] * 1e-3,
+                          prior_mm * 1e-3, start)
     info = dict(cal.info, refine_frames=float(len(obs)), residual_before_mm=history[0],
                 residual_after_mm=history[-1])
     return replace(cal, info=info)
 
 
 def _linear_fit(cal: Calibration, model, qs: list[np.ndarray], obs: np.ndarray,
-                prior_m: float) -> Calibration:
+                prior_m: float, start: Calibration) -> Calibration:
     """Least-squares update of chain origins, segment vectors and non-palm marker offsets.
 
     With each frame's wrist pose and joint rotations fixed (from IK), a marker on segment s of
     chain c is p = p_wrist + R_palm o_c + sum_{s' before s} R_{s'} b_{s'} + R_s m: linear in
     o_c, the b_s' and m. Palm markers and wrist poses stay (they fix the gauge); each
-    parameter is pulled towards its current value: a change of prior_m costs as much as 1 mm
-    of marker error in every frame.
+    parameter is pulled towards its value in ``start`` (the calibration before the first
+    round): a change of prior_m costs as much as 1 mm of marker error in every frame. Pulled
+    towards the previous round instead, the directions the markers do not observe (a middle
+    phalanx against its fingertip marker's offset) drifted by up to 80 mm over the rounds.
     """
     import pinocchio as pin
 
@@ -564,9 +571,9 @@ def _linear_fit(cal: Calibration, model, qs: list[np.ndarray], obs: np.ndarray,
     params += [("marker", n) for n in names if model.marker_segment[n] != "palm"]
     col = {p: 3 * i for i, p in enumerate(params)}
     n_unk = 3 * len(params)
-    current = {("origin", c): cal.chain_origins_m[c] for c in CHAINS}
-    current.update({("bone", s): cal.bones_m[s] for c in CHAINS for s in SEGMENTS[c][:2]})
-    current.update({p: cal.marker_offsets_m[p[1]] for p in params if p[0] == "marker"})
+    current = {("origin", c): start.chain_origins_m[c] for c in CHAINS}
+    current.update({("bone", s): start.bones_m[s] for c in CHAINS for s in SEGMENTS[c][:2]})
+    current.update({p: start.marker_offsets_m[p[1]] for p in params if p[0] == "marker"})
     w2 = len(qs) * (1e-3 / prior_m) ** 2  # prior_m of change costs 1 mm in every frame
     ata = np.eye(n_unk) * w2
     atb = w2 * np.concatenate([current[p] for p in params])

@@ -105,3 +105,24 @@ def test_direct_estimate_without_a_template_is_a_plausible_hand(small_hand):
     cal = Calibration.estimate(frames, side="right", template=None)
     assert cal.info["residual_after_mm"] < cal.info["residual_before_mm"]
     assert 0.6 < cal.hand_length_m / truth.hand_length_m < 1.4
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_refinement_keeps_what_the_markers_do_not_see_near_the_template(seed):
+    # hands whose ring finger the old refinement (pulled towards each previous round) bent
+    # out of shape: the middle phalanx drifted 45-78 mm, a third of the frames then failed
+    # the DIP-tie check
+    from bridge.ik import HandModel, IKSolver, is_plausible
+    from bridge.ik.synthetic import synthetic_hand
+
+    rng = np.random.default_rng(seed)
+    seq = synthetic_hand(Calibration.default(), rng, 300)
+    cal_x = observe(seq.truth, synthetic_hand(Calibration.default(), rng, 120,
+                                              side=seq.truth.side).q, rng)
+    cal = Calibration.estimate(cal_x, default_markerset(), side=seq.truth.side)
+    start = Calibration.estimate(cal_x, default_markerset(), side=seq.truth.side, refine=False)
+    drift = max(np.linalg.norm(cal.bones_m[s] - start.bones_m[s]) for s in cal.bones_m)
+    assert drift * 1e3 < 15.0
+    solver = IKSolver(HandModel.build(cal, side=seq.truth.side))
+    flagged = sum(not is_plausible(solver.solve(x)) for x in seq.markers_mm)
+    assert flagged <= 0.15 * len(seq.markers_mm)
