@@ -39,7 +39,10 @@ models:                             ## train and export the shipped models (hour
 	  --init-from runs/rpa4/best.pt --out runs/rpa5
 	$(BIN)/handbridge train --method palmp --epochs 12 --lr 5e-4 --threads 2 \
 	  --init-from runs/palmp/best.pt --out runs/palmp2
-	for r in palmp2 pca rpa5; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
+	$(BIN)/handbridge train --method palmp --epochs 16 --lr 3e-4 --threads 2 \
+	  --init-from runs/palmp2/best.pt --out runs/palmp3
+	for r in palmp3 pca rpa5; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
+	$(BIN)/python -m bridge.train.quantize models models --methods palmp pca
 
 figures: install                    ## the README's labeling tables and plots (docs/figures)
 	$(BIN)/handbridge figures --data ../shared/data/han2018/User4 --out docs/figures

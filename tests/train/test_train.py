@@ -64,14 +64,18 @@ def test_quantized_models_label_like_the_originals(tmp_path, demo_frames):
 
     files = quantize_models(DEFAULT_MODELS, tmp_path)
     assert sorted(f.name for f in files) == ["palmp.onnx", "pca.onnx", "rpa.onnx"]
-    assert "quantization" in json.loads((tmp_path / "palmp.json").read_text())
-    size = (DEFAULT_MODELS / "palmp.onnx").stat().st_size
-    assert (tmp_path / "palmp.onnx").stat().st_size < size / 2
+    rpa = json.loads((DEFAULT_MODELS / "rpa.json").read_text())
+    assert "quantization" not in rpa  # the shipped random network is fp32: quantized now
+    assert "quantization" in json.loads((tmp_path / "rpa.json").read_text())
+    size = (DEFAULT_MODELS / "rpa.onnx").stat().st_size
+    assert (tmp_path / "rpa.onnx").stat().st_size < size / 2
+    again = quantize_models(tmp_path, tmp_path, ("rpa",))  # already quantized: left alone
+    assert again == [tmp_path / "rpa.onnx"] and (tmp_path / "rpa.onnx").stat().st_size < size / 2
     fp32, int8 = Labeler.from_models(DEFAULT_MODELS), Labeler.from_models(tmp_path)
     rng = np.random.default_rng(0)
     same = 0
     frames = demo_frames["right"][::30]
     for f in frames:
         pts, _ = unlabeled_cloud(f, 0, rng)
-        same += np.array_equal(fp32.label(pts).labels, int8.label(pts).labels)
+        same += np.array_equal(fp32.label(pts, "multi").labels, int8.label(pts, "multi").labels)
     assert same >= len(frames) - 1
