@@ -247,10 +247,15 @@ class Labeler:
         t0 = time.perf_counter_ns()
         for c in clouds:
             hyps = self._triad_hypotheses(c, tri)
+            f = None
             if len(hyps) == 1:
-                frames.append(palm_frames(hyps[0][1][None], hyps[0][0][None]))
+                f = palm_frames(hyps[0][1][None], hyps[0][0][None])
             elif hyps:
-                frames.append(np.concatenate([palm_frames(p[None], t[None]) for t, p in hyps]))
+                f = np.concatenate([palm_frames(p[None], t[None]) for t, p in hyps])
+            if f is not None:  # a degenerate triangle (duplicate points) has no frame
+                f = f[np.isfinite(f).all(axis=(1, 2))]
+            if f is not None and len(f):
+                frames.append(f)
             else:
                 frames.append(None)
                 fallback.append(c)
@@ -336,6 +341,8 @@ class Labeler:
         scale = length / self.triad_sides_mm[side[(a, b)]]
         ra = scale * self.triad_sides_mm[side[tuple(sorted((a, missing)))]]
         rb = scale * self.triad_sides_mm[side[tuple(sorted((b, missing)))]]
+        if not length > 1e-6:  # the seen two coincide (duplicate points): no circle
+            return np.asarray(near, dtype=np.float64)
         axis = ab / length
         x = (length**2 + ra**2 - rb**2) / (2.0 * length)
         centre = triad[a] + x * axis

@@ -188,3 +188,18 @@ def test_palmp_labels_again_without_the_points_a_first_pass_left_unlabeled(label
     frames = user4_frames[::6]
     assert accuracy(labeler, frames, "palmp", n_ghosts=2) >= accuracy(plain, frames, "palmp",
                                                                       n_ghosts=2)
+
+
+def test_duplicate_triad_points_with_one_triad_marker_hidden_are_labeled(labeler, user4_frames,
+                                                                       markerset):
+    tri = list(markerset.triad_indices)
+    frame = user4_frames[0].copy()
+    frame[tri[2]] = np.nan
+    pts = frame[np.isfinite(frame[:, 0])]
+    pts = np.concatenate([pts, pts[[tri[0]]], pts[[tri[0]]]])  # a triad marker three times
+    r = labeler.label(pts, "palmp")
+    assert r.labels.shape == (len(pts),) and np.isfinite(r.cost_mm2)
+    used = r.labels[r.labels >= 0]
+    assert len(used) == len(set(used.tolist()))
+    # the seen two at one place: no circle to put the third on, a finite guess all the same
+    assert np.isfinite(labeler._third_triad_marker(np.zeros((3, 3)), 2, np.ones(3))).all()
