@@ -58,6 +58,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scale", type=float, default=1.0,
                    help="scale every hand by this factor (test other hand sizes)")
     p.add_argument("--models", type=Path, default=DEFAULT_MODELS)
+    p.add_argument("--multi-fusion", choices=("vote", "cost"), default="vote",
+                   help="how Multi combines its views: a cost-weighted vote (default) or the "
+                        "paper's single view of lowest cost")
 
 
 def sample_frames(paths: list[str], max_frames: int | None) -> tuple[np.ndarray, list[str]]:
@@ -120,26 +123,29 @@ def evaluate(labeler: Labeler, frames: np.ndarray, method: str, occluded: int, g
     }
 
 
-def make_labeler(models: Path, method: str, passes: int | None, seed: int) -> tuple[Labeler, int]:
+def make_labeler(models: Path, method: str, passes: int | None, seed: int,
+                 multi_fusion: str = "vote") -> tuple[Labeler, int]:
     """A one-thread labeler configured for the method's number of passes."""
     passes = passes or {"multi": 20, "rpa": 10}.get(method, 1)
     if passes < 1:
         raise SystemExit(f"--passes must be at least 1, got {passes}")
     kw = {"multi_views": passes} if method == "multi" else {}
     kw |= {"rpa_axes": passes} if method == "rpa" else {}
-    return Labeler.from_models(models, threads=1, seed=seed, **kw), passes
+    return Labeler.from_models(models, threads=1, seed=seed, multi_fusion=multi_fusion,
+                               **kw), passes
 
 
 def run(args: argparse.Namespace) -> int:
     """Entry of ``handbridge eval``."""
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     frames, _ = sample_frames(args.data, args.max_frames)
-    labeler, passes = make_labeler(args.models, args.method, args.passes, args.seed)
+    labeler, passes = make_labeler(args.models, args.method, args.passes, args.seed,
+                                   args.multi_fusion)
     numbers = evaluate(labeler, frames, args.method, args.occlude, args.ghosts, args.seed,
                        args.scale)
     settings = {"data": args.data, "occlude": args.occlude, "ghosts": args.ghosts,
                 "max_frames": args.max_frames, "seed": args.seed, "scale": args.scale,
-                "models": str(args.models)}
+                "models": str(args.models), "multi_fusion": args.multi_fusion}
     result = EvalResult(method=args.method, passes=passes, settings=settings, **numbers)
     print(f"{'method':>8} {'passes':>6} {'frames':>7} {'markers %':>9} {'frames %':>8} "
           f"{'ms/frame':>8}")

@@ -41,3 +41,14 @@ def test_eval_reports_missing_models(tmp_path, capsys):
     rc = main(["eval", "--data", DATA, "--method", "pca", "--models", str(tmp_path)])
     assert rc == 2
     assert "missing models" in capsys.readouterr().err
+
+
+def test_multi_fusion_is_a_setting_of_eval(tmp_path):
+    got = {}
+    for fusion in ("vote", "cost"):
+        out = tmp_path / f"{fusion}.json"
+        assert main(["eval", "--data", DATA, "--method", "multi", "--max-frames", "60",
+                     "--occlude", "3", "--multi-fusion", fusion, "--json", str(out)]) == 0
+        got[fusion] = json.loads(out.read_text())
+        assert got[fusion]["settings"]["multi_fusion"] == fusion
+    assert got["vote"]["marker_accuracy"] > got["cost"]["marker_accuracy"]
