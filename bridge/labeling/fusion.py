@@ -44,9 +44,10 @@ def vote(views: list[View], gate_mm: float, known: np.ndarray | None = None) -> 
     spread = max(float(np.median(costs) - costs[best]), 1.0)
     weights = np.exp(-(costs - costs[best]) / (TEMPERATURE * spread))
     votes = np.zeros((n, m))
+    weights[best] += _TIE
     for v, w in zip(views, weights):
         ok = np.flatnonzero(v.labels >= 0)
-        votes[ok, v.labels[ok]] += w + (_TIE if v is views[best] else 0.0)
+        votes[ok, v.labels[ok]] += w
     if known is not None:
         pinned = np.flatnonzero(known >= 0)
         votes[pinned] = 0.0

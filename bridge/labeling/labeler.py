@@ -209,6 +209,8 @@ class Labeler:
         m = len(self.markerset)
         again = [i for i, c in enumerate(prepared) if c.best is not None and c.known is None
                  and len(c.points) > m and (c.best.labels >= 0).sum() >= MIN_POINTS]
+        if not again:
+            return
         subs = []
         for i in again:
             keep = np.flatnonzero(prepared[i].best.labels >= 0)
