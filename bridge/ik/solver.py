@@ -8,7 +8,8 @@ step solves (J^T J + C^T C + lambda^2 I) dq = J^T e - C^T C q, with e the stacke
 for fingers where no visible marker sits on the middle phalanx, plus a soft wall on MCP
 abduction beyond its limit times cos(MCP flexion). Joints at a limit whose step points
 outwards are frozen for that step; every iterate is clipped into the limits. The solve stops
-when a step moves no marker by more than ``tolerance_m`` (linearized).
+when the step the limits let through moves no marker by more than ``tolerance_m``
+(linearized; counting the clipped part kept a joint pushed at its limit iterating).
 
 Warm start: the previous frame's solution. Cold start: the wrist from a rigid fit of the
 visible palm markers (the back-of-hand triad, and the MCP and thumb CMC markers at their rest
@@ -335,12 +336,14 @@ class IKSolver:
             at_lo, at_hi = ang <= lo, ang >= hi
             if (at_lo | at_hi).any() and (
                     blocked := (at_lo & (dq[6:] < 0)) | (at_hi & (dq[6:] > 0))).any():
-                b = np.flatnonzero(blocked) + 6
+                b = np.flatnonzero(blocked) + 6  # at a limit, stepping outwards: frozen
                 a[b, :], a[:, b], g[b] = 0.0, 0.0, 0.0
                 a[b, b] = 1.0
                 dq = _spd_solve(a, g)
-            q = pin.integrate(m, q, dq)
-            np.clip(q[7:], lo, hi, out=q[7:])
+            q_next = pin.integrate(m, q, dq)
+            np.clip(q_next[7:], lo, hi, out=q_next[7:])
+            dq[6:] = q_next[7:] - ang  # the step the limits let through
+            q = q_next
             it += 1
             if np.abs(jm @ dq).max() < tol:  # no marker moves more than tol: converged
                 max_it = it  # one more pass computes the final errors

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -9,6 +11,9 @@ from bridge.errors import IKInputError
 from bridge.ik import JOINT_NAMES, Calibration, HandModel, IKSolver
 from bridge.ik.geometry import MIRROR, quat_xyzw_to_matrix
 from bridge.ik.synthetic import synthetic_hand
+
+FIXTURES = Path(__file__).parents[1] / "fixtures"
+USER4_CALIBRATION = Path(__file__).parents[2] / "bridge/data/han2018_user4_ik_calibration.json"
 
 
 def _angle_errors_deg(result, q_true):
@@ -193,3 +198,23 @@ def test_model_markers_of_a_left_hand_are_in_the_tracker_frame():
     left_markers = seq.markers_mm[1] * [-1, 1, 1]
     left = IKSolver(HandModel.build(cal, "left")).solve(left_markers, warm=False)
     np.testing.assert_allclose(left.model_markers_mm, left_markers, atol=3.0)
+
+
+def test_a_joint_stopped_by_its_limit_does_not_keep_the_solve_iterating():
+    """The convergence test counts the step the limits let through: a joint clipped at its
+    limit on every iteration used to look like a step that never shrinks (8 iterations here).
+    """
+    from bridge.ik.solver import IKConfig
+    from bridge.markerset import default_markerset
+
+    case = np.load(FIXTURES / "han2018_user4_ik_limit_case.npz")
+    cal = Calibration.load(USER4_CALIBRATION, default_markerset())
+    model = HandModel.build(cal, side="right")
+    solver = IKSolver(model)
+    solver.seed(case["q_start"])
+    res = solver.solve(case["markers_mm"], commit=False)
+    long = IKSolver(model, IKConfig(max_iterations_warm=60))
+    long.seed(case["q_start"])
+    ref = long.solve(case["markers_mm"], commit=False)
+    assert res.ok and res.iterations <= 4
+    assert abs(res.residual_mm - ref.residual_mm) < 0.05
