@@ -38,7 +38,7 @@ from ..markerset import MarkerSet, default_markerset
 from . import image
 from .corruption import mirror_x
 from .fusion import View, vote
-from .matching import DEFAULT_GATE_MM, assign
+from .matching import DEFAULT_GATE_RADII, assign, hand_radius_mm
 from .model import DEFAULT_MODELS, LabelModel
 from .projection import palm_frames, pca_frames, rpa_frame, sphere_directions, view_frames
 from .triad import DEFAULT_TOL_MM, find_triads
@@ -64,6 +64,7 @@ class _Cloud:
     points: np.ndarray  # (n, 3) mm, finite, right-handed (mirrored if left)
     rows: np.ndarray  # indices of these points in the caller's array
     known: np.ndarray | None
+    gate_mm: float  # matching gate of this cloud's views, mm
     views: list[tuple[str, View]] = field(default_factory=list)  # (method, its matching)
     best: LabelResult | None = None
     predicted: np.ndarray | None = None  # (M, 3) mm: marker positions the PCA view predicts
@@ -75,9 +76,9 @@ class _Cloud:
         method, v = min(self.views, key=lambda mv: mv[1].cost_mm2)
         self.best = LabelResult(v.labels, v.cost_mm2, method)
 
-    def keep_vote(self, gate_mm: float) -> None:
+    def keep_vote(self) -> None:
         """The result: every view's weighted vote (bridge.labeling.fusion), as Multi."""
-        fused = vote([v for _, v in self.views], gate_mm, self.known)
+        fused = vote([v for _, v in self.views], self.gate_mm, self.known)
         self.best = LabelResult(fused.labels, fused.cost_mm2, "multi")
 
 
@@ -103,7 +104,7 @@ class Labeler:
         self,
         models: dict[str, LabelModel],
         markerset: MarkerSet | None = None,
-        gate_mm: float = DEFAULT_GATE_MM,
+        gate_radii: float = DEFAULT_GATE_RADII,
         multi_views: int = 20,
         rpa_axes: int = 10,
         triad_tol_mm: float = DEFAULT_TOL_MM,
@@ -115,7 +116,8 @@ class Labeler:
         ghost_pass: bool = True,
         seed: int = 0,
     ) -> None:
-        """models: {"rpa", "pca", "palmp"} -> LabelModel. gate_mm: matching gate.
+        """models: {"rpa", "pca", "palmp"} -> LabelModel. gate_radii: matching gate
+        in hand radii (bridge.labeling.matching.hand_radius_mm of each cloud).
         multi_views / rpa_axes: views of Multi-n and random axes of RPA. triad_tol_mm and
         triad_sides_mm: the triad check (default sides: the marker set's; pass a user's
         calibrated ones). triad_hypotheses: PalmP views tried at most. triad_seen_mm: when a
@@ -133,7 +135,7 @@ class Labeler:
                     f"({m.card.n_markers} markers), not {self.markerset.name!r}"
                 )
         self.models = models
-        self.gate_mm = gate_mm
+        self.gate_radii = gate_radii
         self.multi_directions = sphere_directions(multi_views)
         self.rpa_axes = rpa_axes
         self.triad_tol_mm = triad_tol_mm
@@ -195,7 +197,7 @@ class Labeler:
             self._palmp(work)
         for c in work:
             if c.fuse and self.multi_fusion == "vote":
-                c.keep_vote(self.gate_mm)
+                c.keep_vote()
             else:
                 c.keep_lowest()
 
@@ -214,7 +216,8 @@ class Labeler:
         subs = []
         for i in again:
             keep = np.flatnonzero(prepared[i].best.labels >= 0)
-            subs.append(_Cloud(prepared[i].points[keep], prepared[i].rows[keep], None))
+            subs.append(_Cloud(prepared[i].points[keep], prepared[i].rows[keep], None,
+                               prepared[i].gate_mm))
         self._run("palmp", subs)
         for i, sub in zip(again, subs):
             if sub.best.cost_mm2 < prepared[i].best.cost_mm2:
@@ -395,7 +398,7 @@ class Labeler:
         for v in range(len(fr)):
             c = clouds[owner[v]]
             n = len(c.points)
-            m = assign(d2[v, :n], self.gate_mm, c.known)
+            m = assign(d2[v, :n], c.gate_mm, c.known)
             c.views.append((method, View(m.labels, m.cost_mm2, d2[v, :n])))
             if world is not None:
                 c.predicted = world[v]
@@ -427,7 +430,7 @@ class Labeler:
             labels = known[known >= 0]
             if np.any(labels >= len(self.markerset)) or len(set(labels)) != len(labels):
                 raise InvalidFrame(f"known labels must be distinct marker indices, got {labels}")
-        return _Cloud(pts, rows, known)
+        return _Cloud(pts, rows, known, self.gate_radii * hand_radius_mm(pts))
 
     @staticmethod
     def _result(c: _Cloud, n: int) -> LabelResult:

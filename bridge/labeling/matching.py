@@ -13,11 +13,32 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 DEFAULT_GATE_MM = 40.0
-"""Costs are capped at the gate, so a prediction farther than this from every point is
-indifferent between them. Measured on 1500 User 4 frames (gate 30 / 40 / 50 mm): Multi-20
+"""match()'s gate (the Labeler scales its gate with the hand: DEFAULT_GATE_RADII). Costs are
+capped at the gate, so a prediction farther than this from every point is indifferent
+between them. Measured on 1500 User 4 frames (gate 30 / 40 / 50 mm): Multi-20
 97.95 / 98.32 / 97.78 % markers, PCA 97.84 / 98.51 / -, PalmP with 2 ghosts 96.69 / 97.02 /
 96.72; at 30 mm the hands 1.2x larger lost more (PCA 97.07 %): the cap bites sooner."""
+DEFAULT_GATE_RADII = 0.9
+"""The Labeler's gate in hand radii (hand_radius_mm; User 4's median radius is 44.5 mm, so
+about 40 mm). The networks predict in image units, so their errors in mm grow with the hand:
+a gate fixed in mm made hands 0.8x / 1.0x / 1.2x as large look like gates of 50 / 40 / 33 mm
+(1500 User 4 frames, Multi-20 97.78 / 98.32 / 98.16 % markers, PCA 98.68 / 98.51 / 98.08).
+In hand radii every size gets the same labels: 0.85 / 0.9 / 0.95 radii gave Multi-20 98.34 /
+98.24 / 98.16, PCA 98.42 / 98.54 / 98.56, PalmP with 2 ghosts (seeds 0, 1) 96.98, 96.71 /
+96.98, 96.85 / 97.03, 96.94 (PalmP 99.56 / 96.13 % frames at 0.9)."""
 _FORBIDDEN = 1e12
+
+
+def hand_radius_mm(points_mm: np.ndarray) -> float:
+    """Median distance (mm) of points (N, 3) mm from their coordinate-wise median (upper
+    medians for even N), at least 1 mm: a hand's size that a few ghosts hardly move.
+    """
+    if len(points_mm) == 0:
+        return 1.0
+    half = len(points_mm) // 2
+    diff = points_mm - np.sort(points_mm, axis=0)[half]
+    d2 = np.einsum("ij,ij->i", diff, diff)
+    return max(float(np.sqrt(np.partition(d2, half)[half])), 1.0)
 
 
 class Match(NamedTuple):

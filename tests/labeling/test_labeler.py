@@ -203,3 +203,16 @@ def test_duplicate_triad_points_with_one_triad_marker_hidden_are_labeled(labeler
     assert len(used) == len(set(used.tolist()))
     # the seen two at one place: no circle to put the third on, a finite guess all the same
     assert np.isfinite(labeler._third_triad_marker(np.zeros((3, 3)), 2, np.ones(3))).all()
+
+
+def test_hands_half_or_twice_as_large_get_the_same_labels(labeler, user4_frames):
+    # the gate is in hand radii, as the networks' errors are in image units: a point 30 mm
+    # from a hidden marker gets its label at every hand size (a 40 mm gate: not at 2x)
+    for frame in user4_frames[::30]:
+        pts = frame - np.nanmean(frame, axis=0)
+        pts[18] += [0.0, 0.0, 30.0]
+        for method in ("pca", "multi"):
+            labels = labeler.label(pts, method).labels
+            assert labels[18] == 18
+            for scale in (0.5, 2.0):
+                np.testing.assert_array_equal(labeler.label(pts * scale, method).labels, labels)

@@ -1,6 +1,7 @@
 import numpy as np
+import pytest
 
-from bridge.labeling.matching import match
+from bridge.labeling.matching import hand_radius_mm, match
 
 
 def cloud(rng, n=19):
@@ -57,3 +58,12 @@ def test_known_labels_are_kept_and_others_assigned_around_them():
 def test_empty_cloud():
     m = match(np.zeros((19, 3)), np.empty((0, 3)))
     assert m.labels.shape == (0,) and m.cost_mm2 == 0.0
+
+
+def test_hand_radius_scales_with_the_hand_and_ignores_a_far_ghost():
+    rng = np.random.default_rng(4)
+    pts = cloud(rng)
+    r = hand_radius_mm(pts)
+    assert hand_radius_mm(1.5 * pts) == pytest.approx(1.5 * r)
+    assert hand_radius_mm(np.concatenate([pts, [[1e4, 0.0, 0.0]]])) == pytest.approx(r, rel=0.2)
+    assert hand_radius_mm(np.zeros((5, 3))) == 1.0
