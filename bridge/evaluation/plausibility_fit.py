@@ -9,9 +9,10 @@ these frames, so each test's false-flag budget is explicit:
 
 - ``RESIDUAL_INCREASE_MM``: per marker, the 99th percentile of the one-frame rise of its
   residual;
-- ``PLAUSIBLE_MAX_INCREASE``: the 99.7th percentile of the largest rise in those units (0.3 %);
+- ``PLAUSIBLE_MAX_INCREASE``: the 99.9th percentile of the largest rise in those units (0.1 %:
+  in the bridge each false flag costs a CNN call);
 - ``INCREASE_PER_DOUBLING``: the smallest growth per doubling of the interval that keeps the
-  flag rate at or below 0.3 % with the reference 2-12 frames back;
+  flag rate at or below 0.1 % with the reference 2-12 frames back;
 - ``JOINT_CHANGE_DEG``: per joint group, the 99.9th percentile of the largest one-frame joint
   change, times ``JOINT_MARGIN`` (users differ: the spread between users needs the margin);
 - ``JOINT_CHANGE_EXPONENT``: the smallest exponent (limits grow as (dt/dt_ref) ** p) that keeps
@@ -42,7 +43,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 INCREASE_QUANTILE = 99.0
-MAX_INCREASE_RATE = 0.003
+MAX_INCREASE_RATE = 0.001
 JOINT_QUANTILE = 99.9
 JOINT_MARGIN = 1.5
 GATE_QUANTILE = 90.0

@@ -74,26 +74,26 @@ MAX_TEMPORAL_DT_S = 0.1
 """Beyond this interval (seconds) since the previous pose, the temporal tests are skipped: the
 reference is stale (a lost and re-found hand)."""
 RESIDUAL_INCREASE_MM: dict[str, float] = {
-    "ThumbCMC": 3.19, "ThumbMCP": 2.95, "ThumbIP": 3.10, "ThumbTip": 2.27,
-    "IndexMCP": 3.22, "IndexPIP": 2.96, "IndexTip": 3.28,
-    "MiddleMCP": 3.12, "MiddlePIP": 2.93, "MiddleTip": 2.74,
-    "RingMCP": 3.01, "RingPIP": 2.67, "RingTip": 2.69,
-    "PinkyMCP": 3.51, "PinkyPIP": 3.12, "PinkyTip": 2.99,
-    "BackHand1": 3.09, "BackHand2": 2.94, "BackHand3": 3.04,
+    "ThumbCMC": 3.19, "ThumbMCP": 2.96, "ThumbIP": 3.11, "ThumbTip": 2.27,
+    "IndexMCP": 3.25, "IndexPIP": 3.03, "IndexTip": 3.19,
+    "MiddleMCP": 3.14, "MiddlePIP": 2.89, "MiddleTip": 2.69,
+    "RingMCP": 3.07, "RingPIP": 2.66, "RingTip": 2.64,
+    "PinkyMCP": 3.54, "PinkyPIP": 3.15, "PinkyTip": 3.01,
+    "BackHand1": 3.08, "BackHand2": 2.95, "BackHand3": 3.00,
 }
 """The usual rise of each han19 marker's residual from one frame to the next, mm: the 99th
 percentile of e_k(t) - e_k(t - 1/120 s) over true labelings (han2018 Users 1-3)."""
 DEFAULT_INCREASE_MM = 3.0
 """The usual rise of a marker not in ``RESIDUAL_INCREASE_MM``, mm."""
-PLAUSIBLE_MAX_INCREASE = 1.67
+PLAUSIBLE_MAX_INCREASE = 1.88
 """Largest rise of one marker's residual since the previous frame, in units of that marker's
-``RESIDUAL_INCREASE_MM``, at ``REFERENCE_DT_S``: the 99.7th percentile over true labelings of
-Users 1-3 (the test alone flags 0.3 % of them)."""
+``RESIDUAL_INCREASE_MM``, at ``REFERENCE_DT_S``: the 99.9th percentile over true labelings of
+Users 1-3 (the test alone flags 0.1 % of them; each false flag costs the bridge a CNN call)."""
 INCREASE_PER_DOUBLING = 0.18
 """How much ``PLAUSIBLE_MAX_INCREASE`` grows per doubling of the interval beyond
 ``REFERENCE_DT_S`` (fitted on Users 1-3 with the previous pose 2-12 frames back, so that the
 flag rate at every such interval stays at or below the one-frame rate)."""
-JOINT_CHANGE_DEG: dict[str, float] = {"thumb": 56.0, "mcp": 54.0, "pip": 45.0, "dip": 43.0}
+JOINT_CHANGE_DEG: dict[str, float] = {"thumb": 50.0, "mcp": 53.0, "pip": 48.0, "dip": 43.0}
 """Largest change of any joint of a group (``JOINT_GROUPS``) in one 120 Hz frame, degrees: the
 99.9th percentile over true labelings of Users 1-3, times 1.5 (a limit taken from two of the
 users flagged up to 1.45 % of the third's frames at 1.0, 0.2 % at 1.5). han2018 hands move fast
@@ -105,7 +105,7 @@ JOINT_CHANGE_EXPONENT = 0.7
 # -- alternatives --------------------------------------------------------------------------------
 TIP_JOINTS = ("thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip")
 """The joints whose markers ``check_labeling`` exchanges (``Marker.joint``)."""
-SWAP_GATE_SIGMA = 2.49
+SWAP_GATE_SIGMA = 2.45
 """``check_labeling`` tries alternatives only when some fingertip is off by more than this many
 of its ``MARKER_SIGMA_MM`` (the 90th percentile over true labelings of Users 1-3 that pass the
 other tests: about one frame in ten costs the extra solves)."""
@@ -114,7 +114,7 @@ SWAP_MAX_DISTANCE_MM = 35.0
 large residual and fails the residual test."""
 SWAP_ALTERNATIVES = 2
 """At most this many alternatives (pairs of suspect fingertips) are solved per labeling."""
-SWAP_MIN_GAIN = 6.3
+SWAP_MIN_GAIN = 4.5
 """A labeling is implausible when an alternative lowers the sum of squared sigma scores
 sum_k (e_k / sigma_k)^2 by more than this: the 99.9th percentile of that drop over true
 labelings of Users 1-3 that pass the other tests (the test alone flags 0.1 % of them)."""
