@@ -18,7 +18,9 @@ matches each view's prediction to the points (bridge.labeling.matching):
   or a ghost taken for it): Multi runs too and every view votes; with two triad markers seen,
   the third is placed from the triad's side lengths (nearest to the PCA view's guess) for the
   PalmP view. No triad: PCA and Multi vote. More points than markers: PalmP runs again on
-  the points its first labeling kept (ghosts out), and the lower cost wins.
+  the points its first labeling kept (ghosts out) and on those with an unlabeled point
+  exchanged for its nearest kept one; the lowest matching cost plus shape cost
+  (bridge.labeling.shape) wins.
 
 The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly as in training
 (bridge.train.dataset), so the networks see at run time the images they learnt on.
@@ -41,12 +43,23 @@ from .fusion import View, vote
 from .matching import DEFAULT_GATE_RADII, assign, hand_radius_mm
 from .model import DEFAULT_MODELS, LabelModel
 from .projection import palm_frames, pca_frames, rpa_frame, sphere_directions, view_frames
+from .shape import ShapePrior
 from .triad import DEFAULT_TOL_MM, find_triads
 
 METHODS = ("rpa", "pca", "palmp", "multi")
 MIN_POINTS = 4
 MAX_POINTS = 64
 """A hand cloud with more points is rejected (InvalidFrame): split hands before labeling."""
+
+
+SHAPE_WEIGHT = 0.012
+"""Shape cost (bridge.labeling.shape) per gate^2 of matching cost where the ghost pass picks a
+labeling. 1500 User 4 frames, 2 ghosts, seeds 0 / 1, % markers: 0.006: 97.45 / 97.36, 0.012:
+97.49 / 97.41, 0.025: 97.50 / 97.40."""
+MAX_EXCHANGES = 2
+"""Most unlabeled points the ghost pass tries in place of their nearest labeled point (each a
+PalmP run). 4 ghosts, 1500 User 4 frames: 2 exchanges 92.68 % markers in 3.5 ms a frame,
+4 exchanges 93.09 % in 7.8 ms."""
 
 
 class LabelResult(NamedTuple):
@@ -80,6 +93,24 @@ class _Cloud:
         """The result: every view's weighted vote (bridge.labeling.fusion), as Multi."""
         fused = vote([v for _, v in self.views], self.gate_mm, self.known)
         self.best = LabelResult(fused.labels, fused.cost_mm2, "multi")
+
+
+def _ghost_free_subsets(c: _Cloud) -> list[np.ndarray]:
+    """Indices of c's points to label again: those its labeling kept and, for each of up to
+    MAX_EXCHANGES unlabeled points (nearest to a kept one first), the kept ones with that
+    nearest one exchanged for it.
+    """
+    keep = np.flatnonzero(c.best.labels >= 0)
+    left = np.flatnonzero(c.best.labels < 0)
+    diff = c.points[left, None] - c.points[None, keep]
+    d2 = np.einsum("ukx,ukx->uk", diff, diff)  # (unlabeled, kept) mm^2
+    nearest = d2.argmin(axis=1)
+    subsets = [keep]
+    for u in np.argsort(d2[np.arange(len(left)), nearest])[:MAX_EXCHANGES]:
+        exchanged = keep.copy()
+        exchanged[nearest[u]] = left[u]
+        subsets.append(exchanged)
+    return subsets
 
 
 @dataclass
@@ -147,6 +178,7 @@ class Labeler:
         self.multi_fusion = multi_fusion
         self.triad_estimate = triad_estimate
         self.ghost_pass = ghost_pass
+        self.shape = ShapePrior.of(self.markerset)
         self.rng = np.random.default_rng(seed)
         self.times = StageTimes()
 
@@ -202,26 +234,41 @@ class Labeler:
                 c.keep_lowest()
 
     def _without_ghosts(self, prepared: list[_Cloud]) -> None:
-        """PalmP again on the points the first labeling kept, for clouds with more points than
-        markers and no known labels; the lower-cost labeling stays (in place in prepared).
+        """PalmP again on ghost-free subsets of the points (_ghost_free_subsets), for clouds
+        with more points than markers and no known labels; the most plausible labeling stays
+        (in place in prepared; _implausibility).
 
         The points left unlabeled are likely ghosts; without them the PCA frame, the triad
         search and the images see a cleaner hand (User 4, 2 ghosts: 95.7 -> 96.7 % markers).
+        A ghost the first labeling took instead of a nearby marker is one exchange away, and
+        the shape cost tells the hands apart where the matching cost does not. 1500 User 4
+        frames with 2 ghosts, seeds 0 / 1, % markers: kept points, lower cost 96.98 / 96.85;
+        with the shape cost 97.06 / 96.98; with the exchanges 97.17 / 97.03; both 97.49 /
+        97.41 (2.0 -> 3.3 ms a frame). 4 ghosts: 91.32 -> 92.68 %.
         """
         m = len(self.markerset)
         again = [i for i, c in enumerate(prepared) if c.best is not None and c.known is None
                  and len(c.points) > m and (c.best.labels >= 0).sum() >= MIN_POINTS]
         if not again:
             return
-        subs = []
+        subs, owner = [], []
         for i in again:
-            keep = np.flatnonzero(prepared[i].best.labels >= 0)
-            subs.append(_Cloud(prepared[i].points[keep], prepared[i].rows[keep], None,
-                               prepared[i].gate_mm))
+            c = prepared[i]
+            for keep in _ghost_free_subsets(c):
+                subs.append(_Cloud(c.points[keep], c.rows[keep], None, c.gate_mm))
+                owner.append(i)
         self._run("palmp", subs)
-        for i, sub in zip(again, subs):
-            if sub.best.cost_mm2 < prepared[i].best.cost_mm2:
-                prepared[i] = sub
+        score = {i: self._implausibility(prepared[i]) for i in again}
+        for i, sub in zip(owner, subs):
+            if (s := self._implausibility(sub)) < score[i]:
+                prepared[i], score[i] = sub, s
+
+    def _implausibility(self, c: _Cloud) -> float:
+        """How unlikely c's labeling is (no unit): its matching cost in gates^2 plus
+        SHAPE_WEIGHT times its shape cost (bridge.labeling.shape).
+        """
+        return (c.best.cost_mm2 / c.gate_mm**2
+                + SHAPE_WEIGHT * self.shape.cost(c.points, c.best.labels))
 
     def side_of(self, points_mm: np.ndarray, method: str = "pca") -> tuple[str, float]:
         """Which hand a cloud (N, 3) mm is, from geometry alone: the cloud is labeled as a

@@ -216,3 +216,30 @@ def test_hands_half_or_twice_as_large_get_the_same_labels(labeler, user4_frames)
             assert labels[18] == 18
             for scale in (0.5, 2.0):
                 np.testing.assert_array_equal(labeler.label(pts * scale, method).labels, labels)
+
+
+def test_the_ghost_pass_tries_each_unlabeled_point_for_its_nearest_labeled_one():
+    from bridge.labeling.labeler import LabelResult, _Cloud, _ghost_free_subsets
+
+    pts = np.array([[0.0, 0, 0], [100, 0, 0], [0, 100, 0], [0, 0, 100], [101, 0, 0], [0, 0, 130]])
+    c = _Cloud(pts, np.arange(6), None, 40.0)
+    c.best = LabelResult(np.array([0, 1, 2, 3, -1, -1]), 0.0, "palmp")
+    subsets = [s.tolist() for s in _ghost_free_subsets(c)]
+    assert subsets == [[0, 1, 2, 3], [0, 4, 2, 3], [0, 1, 2, 5]]  # nearest exchange first
+
+
+def test_exchanges_and_the_shape_cost_give_ghosts_fewer_labels(labeler, user4_frames,
+                                                               monkeypatch):
+    from bridge.labeling import labeler as module
+
+    def right_frames():
+        right = 0
+        for i in range(0, len(user4_frames), 3):
+            pts, truth = unlabeled_cloud(user4_frames[i], 2, np.random.default_rng(i))
+            right += (labeler.label(pts, "palmp").labels == truth).all()
+        return right
+
+    with_both = right_frames()
+    monkeypatch.setattr(module, "MAX_EXCHANGES", 0)
+    monkeypatch.setattr(module, "SHAPE_WEIGHT", 0.0)
+    assert with_both > right_frames()  # 179 against 172 of 200 frames
