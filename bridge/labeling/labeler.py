@@ -11,13 +11,15 @@ matches each view's prediction to the points (bridge.labeling.matching):
 - multi: n views along directions spread over the sphere (random network), default n = 20,
   fused by a cost-weighted vote of all views (bridge.labeling.fusion; ``multi_fusion="cost"``
   keeps the paper's single view of lowest cost instead);
-- palmp: the PCA view runs first; the points nearest to where it predicts the three triad
-  markers, if they pass the side-length check (bridge.labeling.triad; the geometric triangle
-  search when they do not), give the PalmP view (PalmP network); the lower cost of the two
-  views wins. A triad marker farther than triad_seen_mm from its predicted place (occluded,
-  or a ghost taken for it): Multi runs too and every view votes; with two triad markers seen,
-  the third is placed from the triad's side lengths (nearest to the PCA view's guess) for the
-  PalmP view. No triad: PCA and Multi vote. More points than markers: PalmP runs again on
+- palmp: with the three triad markers among the known labels (a tracked hand), the PalmP
+  view is built on them directly. Otherwise the PCA view runs first; the points nearest to
+  where it predicts the three triad markers, if they pass the side-length check
+  (bridge.labeling.triad; the geometric triangle search when they do not), give the PalmP
+  view (PalmP network); the lower cost of the two views wins. A triad marker farther than
+  triad_seen_mm from its predicted place (occluded, or a ghost taken for it): Multi runs too
+  and every view votes; with two triad markers seen, the third is placed from the triad's
+  side lengths (nearest to the PCA view's guess) for the PalmP view. No triad: PCA and Multi
+  vote. More points than markers: PalmP runs again on
   the points its first labeling kept (ghosts out) and on those with an unlabeled point
   exchanged for its nearest kept one; the lowest matching cost plus shape cost
   (bridge.labeling.shape) wins.
@@ -292,13 +294,15 @@ class Labeler:
         self._views(clouds, "rpa", frames, "multi")
 
     def _palmp(self, clouds: list[_Cloud]) -> None:
-        self._views(clouds, "pca", [pca_frames(c.points[None]) for c in clouds], "pca",
+        tri = self.markerset.triad_indices
+        known = [self._known_triad(c, tri) for c in clouds]
+        search = [c for c, k in zip(clouds, known) if k is None]
+        self._views(search, "pca", [pca_frames(c.points[None]) for c in search], "pca",
                     keep_prediction=True)
         frames, fallback = [], []
-        tri = self.markerset.triad_indices
         t0 = time.perf_counter_ns()
-        for c in clouds:
-            hyps = self._triad_hypotheses(c, tri)
+        for c, k in zip(clouds, known):
+            hyps = self._triad_hypotheses(c, tri) if k is None else [(c.points[k], c.points)]
             f = None
             if len(hyps) == 1:
                 f = palm_frames(hyps[0][1][None], hyps[0][0][None])
@@ -318,6 +322,21 @@ class Labeler:
         self._multi(fallback)
         for c in fallback:
             c.fuse = True
+
+    @staticmethod
+    def _known_triad(c: _Cloud, tri: tuple[int, int, int]) -> np.ndarray | None:
+        """Indices (3,) of c's points that carry the three triad labels when every one is
+        known (a tracked hand), else None: PalmP then needs no PCA view and no search.
+        """
+        if c.known is None:
+            return None
+        where = np.full(max(tri) + 1, -1)
+        has = np.flatnonzero(c.known >= 0)
+        lab = c.known[has]
+        sel = lab <= max(tri)
+        where[lab[sel]] = has[sel]
+        idx = where[list(tri)]
+        return idx if (idx >= 0).all() else None
 
     def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]
                           ) -> list[tuple[np.ndarray, np.ndarray]]:

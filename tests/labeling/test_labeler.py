@@ -102,6 +102,29 @@ def test_known_labels_are_kept(labeler, user4_frames):
         labeler.label(pts, known=np.r_[[1, 1], np.full(17, -1)])
 
 
+def test_a_tracked_hand_with_its_triad_known_gets_one_palmp_view(labeler, user4_frames,
+                                                                  markerset):
+    """Known triad labels give the PalmP frame directly: no PCA view, no triad search, and
+    the markers still to label come out as from scratch.
+    """
+    tri = list(markerset.triad_indices)
+    rng = np.random.default_rng(3)
+    right = total = 0
+    for f in user4_frames[:40]:
+        pts, truth = unlabeled_cloud(f, 0, rng)
+        known = np.where(np.isin(truth, tri + [0, 4, 7]), truth, -1)
+        labeler.times.reset()
+        r = labeler.label(pts, "palmp", known=known)
+        assert labeler.times.views == 1
+        pending = known < 0
+        right += (r.labels == truth)[pending].sum()
+        total += pending.sum()
+    assert right / total > 0.98
+    labeler.times.reset()
+    labeler.label(pts, "palmp", known=np.where(truth == tri[0], -1, known))
+    assert labeler.times.views >= 2  # one triad label unknown: PCA view and search first
+
+
 def test_missing_or_foreign_models_are_refused(tmp_path):
     with pytest.raises(ModelError, match="missing models"):
         Labeler.from_models(tmp_path)
