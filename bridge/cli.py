@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "bench": ("bridge.evaluation.pipeline_bench", "end-to-end benchmark on loopback"),
     "eval": ("bridge.evaluation.labeling_eval", "labeling accuracy and speed on recordings"),
     "eval-ik": ("bridge.evaluation.ik_eval", "inverse-kinematics accuracy and speed"),
+    "calibrate": ("bridge.ik.calibration", "a user's hand calibration from labeled recordings"),
     "figures": ("bridge.evaluation.figures", "the README's labeling tables and plots"),
     "train": ("bridge.train.train", "train a labeling network (needs the 'train' extra)"),
     "export": ("bridge.train.export", "export a checkpoint to ONNX with its model card"),

@@ -2,7 +2,7 @@
 
 Replays the shipped two-hand recording (han2018 User 4, 120 Hz, looped, with occlusion bursts)
 through a bridge (``handbridge serve`` as a child process) on a free 127.0.0.1 port with the
-shipped models and that user's IK calibration, and shows a terminal view
+shipped models and each hand's IK calibration, and shows a terminal view
 twice a second: rate, end-to-end and bridge latency, labeling accuracy against the replayed
 ground truth, and each hand's state. ``--seconds N`` ends it after N seconds with a summary
 (default 20; 0 runs until Ctrl-C). Nothing else needs to run, nothing leaves the machine.
@@ -17,12 +17,11 @@ import sys
 import tempfile
 import threading
 import time
-from importlib import resources
-from pathlib import Path
 from typing import IO
 
 import zenoh
 
+from .demo_data import calibration_flags, demo_calibrations, demo_recordings
 from .errors import HandbridgeError
 from .evaluation.monitor import MonitorSummary, PoseMonitor
 from .evaluation.pipeline_bench import query_counters, wait_for_bridge
@@ -32,17 +31,6 @@ from .zenoh_config import free_tcp_port, loopback_config
 
 SOURCE_ID = "demo"
 BRIDGE_ID = "demo"
-
-
-def demo_calibration() -> Path:
-    """The shipped IK calibration of han2018 User 4 (the demo's user; see bridge/data)."""
-    return Path(str(resources.files("bridge").joinpath("data/han2018_user4_ik_calibration.json")))
-
-
-def demo_recordings() -> list[Path]:
-    """The shipped recordings: left and right hand of han2018 User 4 (see bridge/data)."""
-    return [Path(str(resources.files("bridge").joinpath(f"data/demo_{s}.trc")))
-            for s in ("left", "right")]
 
 
 def _line(s: MonitorSummary, elapsed: float, last: str) -> str:
@@ -64,7 +52,7 @@ def _hands(monitor: PoseMonitor) -> str:
 def _start_bridge(endpoint: str, models_dir: str | None, log: IO[str]) -> subprocess.Popen:
     """``handbridge serve`` for both hands on endpoint, as a child process."""
     cmd = [sys.executable, "-m", "bridge.cli", "serve", "--listen", endpoint, "--bridge-id",
-           BRIDGE_ID, "--hands", "2", "--calibration", str(demo_calibration())]
+           BRIDGE_ID, "--hands", "2", *calibration_flags(demo_calibrations())]
     if models_dir:
         cmd += ["--models", models_dir]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True)

@@ -308,10 +308,13 @@ class PinocchioIK:
 
 
 def pinocchio_ik_factory(settings: BridgeSettings) -> IKFactory:
-    """The IK of the service: bridge.ik with the settings' calibration (or the default)."""
+    """The IK of the service: bridge.ik with each hand's calibration from the settings
+    (``BridgeSettings.calibration_of``; the default where none is given), loaded once.
+    """
     from . import ik
 
-    cal = None
-    if settings.calibration:
-        cal = ik.Calibration.load(settings.calibration, default_markerset())
-    return lambda side: PinocchioIK(side, cal)
+    cals = {}
+    for side in settings.sides:
+        path = settings.calibration_of(side)
+        cals[side] = ik.Calibration.load(path, default_markerset()) if path else None
+    return lambda side: PinocchioIK(side, cals.get(side))

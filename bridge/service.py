@@ -246,10 +246,18 @@ class BridgeService:
             ik_ms_per_solve=ik_ns * 1e-6 / max(solves, 1),
             latency_ms_p50=self.latency_ms(50), latency_ms_p90=self.latency_ms(90),
             latency_ms_p99=self.latency_ms(99), sources=list(self._sources),
-            models=list(self.models), calibration=self.settings.calibration or "default",
+            models=list(self.models), calibration=self.calibration_text(),
             version=__version__, bridge_id=self.settings.bridge_id,
         )
         return out
+
+    def calibration_text(self) -> str:
+        """Which calibration each hand uses: one file (or "default"), else "side: file, ..."."""
+        per_side = {side: self.settings.calibration_of(side) or "default"
+                    for side in self.settings.sides}
+        if len(set(per_side.values())) == 1:
+            return next(iter(per_side.values()))
+        return ", ".join(f"{side}: {path}" for side, path in per_side.items())
 
     def status(self) -> Status:
         """The BridgeStatus reply."""
@@ -394,7 +402,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="the hands expected (default: right; --hands 2: left right)")
     parser.add_argument("--models", metavar="DIR", help="models folder (default: ./models)")
     parser.add_argument("--method", choices=["rpa", "pca", "palmp", "multi"])
-    parser.add_argument("--calibration", metavar="FILE", help="hand calibration JSON")
+    parser.add_argument("--calibration", metavar="FILE",
+                        help="hand calibration JSON (handbridge calibrate), both hands")
+    parser.add_argument("--calibration-left", metavar="FILE", help="the left hand's own")
+    parser.add_argument("--calibration-right", metavar="FILE", help="the right hand's own")
     parser.add_argument("--no-ik", action="store_true", help="publish labeled markers only")
     parser.add_argument("--seconds", type=float, help="stop after this long (tests, demos)")
     add_zenoh_arguments(parser)
@@ -412,6 +423,8 @@ def settings_from_args(args: argparse.Namespace) -> BridgeSettings:
         "models_dir": getattr(args, "models", None),
         "method": getattr(args, "method", None),
         "calibration": getattr(args, "calibration", None),
+        "calibration_left": getattr(args, "calibration_left", None),
+        "calibration_right": getattr(args, "calibration_right", None),
     }
     data.update({k: v for k, v in flags.items() if v is not None})
     sides = getattr(args, "sides", None)

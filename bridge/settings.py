@@ -10,6 +10,8 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "method": "palmp",              # CNN method for relabeling
       "retry_method": "multi",        # CNN method after a labeling fails the IK check
       "calibration": null,            # hand calibration JSON (bridge.ik), null: the default
+      "calibration_left": null,       # one hand's own calibration, in place of "calibration"
+      "calibration_right": null,      #   (a glove's markers sit differently on each hand)
       "ik": true,                     # solve IK (false: labeled markers only)
       "queue_size": 6,                # frames waiting for the worker; older ones are dropped
       "block": false,                 # publish poses with congestion control BLOCK, not DROP
@@ -57,6 +59,8 @@ class BridgeSettings:
     method: str = "palmp"
     retry_method: str = "multi"
     calibration: str | None = None
+    calibration_left: str | None = None
+    calibration_right: str | None = None
     ik: bool = True
     queue_size: int = 6
     block: bool = False
@@ -111,6 +115,10 @@ class BridgeSettings:
                 object.__setattr__(self, "split", dataclasses.replace(self.split, sides=sides))
             except TrackerConfigError as exc:
                 raise ServiceConfigError(str(exc)) from None
+
+    def calibration_of(self, side: str) -> str | None:
+        """The calibration file of one hand: its own, else the shared one (None: default)."""
+        return getattr(self, f"calibration_{side}") or self.calibration
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> BridgeSettings:

@@ -126,3 +126,18 @@ def test_the_ik_check_compares_each_frame_with_the_last_accepted_pose(reference_
         assert ik._last is not None and ik._last[1] == last_t  # the temporal tests are on
         ik.reset()
         assert ik._last is None
+
+
+def test_each_hand_gets_its_own_calibration_file():
+    from bridge.demo_data import demo_calibrations
+    from bridge.ik import Calibration
+    from bridge.markerset import default_markerset
+    from bridge.pipeline import pinocchio_ik_factory
+
+    files = demo_calibrations()
+    settings = BridgeSettings(sides=("left", "right"), calibration_left=str(files["left"]),
+                              calibration_right=str(files["right"]))
+    factory = pinocchio_ik_factory(settings)
+    for side, path in files.items():
+        expected = Calibration.load(path, default_markerset())
+        assert factory(side).solver.hand.calibration.source == expected.source

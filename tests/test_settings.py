@@ -57,3 +57,11 @@ def test_bad_files(tmp_path):
     (tmp_path / "x.json").write_text("{")
     with pytest.raises(ServiceConfigError, match="x.json"):
         BridgeSettings.load(tmp_path / "x.json")
+
+
+def test_each_hand_may_have_its_own_calibration():
+    s = BridgeSettings(sides=("left", "right"), calibration="both.json",
+                       calibration_right="right.json")
+    assert s.calibration_of("left") == "both.json"
+    assert s.calibration_of("right") == "right.json"
+    assert BridgeSettings().calibration_of("right") is None

@@ -5,29 +5,24 @@
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
-shipped models and the User 4 IK calibration, the way the service's worker does (decode, split,
-track, CNN when needed, IK, pose, encode), and prints per frame: the whole, the IK part, and
-the rest, best and median, for frames where every hand was tracked and for frames with a CNN
-call. Times in ms from ``time.perf_counter_ns``.
+shipped models and each hand's shipped IK calibration, the way the service's worker does
+(decode, split, track, CNN when needed, IK, pose, encode), and prints per frame: the whole, the
+IK part, and the rest, best and median, for frames where every hand was tracked and for frames
+with a CNN call. Times in ms from ``time.perf_counter_ns``.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from importlib import resources
-from pathlib import Path
 
 import numpy as np
 
+from ..demo_data import demo_calibrations, demo_recordings
 from ..pipeline import Pipeline, pinocchio_ik_factory
 from ..settings import BridgeSettings
 from ..sources import ReplayConfig, ReplaySource
 from ..wire.convert import decode_marker_frame, encode_marker_frame, encode_pose_frame
-
-
-def _data(name: str) -> Path:
-    return Path(str(resources.files("bridge").joinpath(f"data/{name}")))
 
 
 def measure(frames: int, hands: int, bursts: bool) -> dict[str, np.ndarray]:
@@ -35,10 +30,10 @@ def measure(frames: int, hands: int, bursts: bool) -> dict[str, np.ndarray]:
     from ..labeling import Labeler
 
     sides = ("left", "right") if hands == 2 else ("right",)
-    settings = BridgeSettings(sides=sides,
-                              calibration=str(_data("han2018_user4_ik_calibration.json")))
+    settings = BridgeSettings(sides=sides, **{
+        f"calibration_{s}": str(p) for s, p in demo_calibrations(sides).items()})
     pipe = Pipeline(settings, Labeler.from_models().label, pinocchio_ik_factory(settings))
-    source = ReplaySource.from_paths([_data(f"demo_{s}.trc") for s in sides],
+    source = ReplaySource.from_paths(demo_recordings(sides),
                                      ReplayConfig(loop=True, occlusion_bursts=bursts))
     total, ik_part, cnn = [], [], []
     for k, frame in enumerate(source):

@@ -10,7 +10,8 @@ subprocesses on a free 127.0.0.1 port; this process is the subscriber (``PoseMon
 replay runs S seconds at HZ (looped, with truth), then the rate is doubled for 2 s runs until
 frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_hz_no_drops``
 (0 when the main run dropped frames already). Default data: the shipped demo recording
-(han2018 User 4) with the shipped User 4 IK calibration; other data gets the population one.
+(han2018 User 4) with each hand's shipped IK calibration (``bridge.demo.demo_calibrations``);
+other data gets the population one.
 
 JSON keys: ``frames_sent`` (marker frames seen on the wire), ``frames_received`` (pose frames),
 ``dropped`` (sent - received), ``frame_label_accuracy`` (fraction of scored frames in which
@@ -34,12 +35,12 @@ import subprocess
 import sys
 import time
 from dataclasses import asdict
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import zenoh
 
+from ..demo_data import calibration_flags, demo_calibrations, demo_recordings
 from ..keys import alive_key, status_key
 from ..zenoh_config import free_tcp_port, loopback_config
 from .monitor import PoseMonitor
@@ -50,15 +51,14 @@ MAX_SWEEP_HZ = 3840.0
 SWEEP_SECONDS = 2.0
 
 
-def demo_calibration() -> Path:
-    """The shipped IK calibration of han2018 User 4."""
-    return Path(str(resources.files("bridge").joinpath("data/han2018_user4_ik_calibration.json")))
+def default_sides(hands: int) -> tuple[str, ...]:
+    """The demo hands the bench replays by default: the right one, or left and right."""
+    return ("left", "right") if hands == 2 else ("right",)
 
 
 def default_data(hands: int) -> list[Path]:
-    """The shipped demo recording: the right hand, or left and right."""
-    sides = ("left", "right") if hands == 2 else ("right",)
-    return [Path(str(resources.files("bridge").joinpath(f"data/demo_{s}.trc"))) for s in sides]
+    """The shipped demo recording of each default side."""
+    return demo_recordings(default_sides(hands))
 
 
 def _cli(*args: str) -> list[str]:
@@ -117,12 +117,12 @@ def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float,
 
 def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts: bool,
               sweep: bool = True, progress: Any = print,
-              calibration: Path | None = None) -> dict[str, Any]:
+              calibrations: dict[str, Path] | None = None) -> dict[str, Any]:
     """The whole benchmark; returns the JSON report as a dict."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     # peers do not forward to each other: the publisher connects to the bridge and to us
     mine = f"tcp/127.0.0.1:{free_tcp_port()}"
-    cal = ["--calibration", str(calibration)] if calibration else []
+    cal = calibration_flags(calibrations) if calibrations else []
     bridge = subprocess.Popen(
         _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
              *cal),
@@ -180,7 +180,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "seconds": seconds,
         "occlusion_bursts": bursts,
         "data": [str(p) for p in data],
-        "calibration": str(calibration) if calibration else "default",
+        "calibration": ({side: str(p) for side, p in calibrations.items()} if calibrations
+                        else "default"),
         "bridge_counters": counters,
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
                     "cpus": os.cpu_count(), "python": platform.python_version()},
@@ -206,7 +207,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """``handbridge bench``: prints the report (and writes --json)."""
     data = [Path(p) for p in args.data] if args.data else default_data(args.hands)
-    calibration = None if args.data else demo_calibration()
+    calibrations = None if args.data else demo_calibrations(default_sides(args.hands))
     if len(data) != args.hands:
         print(f"handbridge bench: --hands {args.hands} needs {args.hands} recording(s), "
               f"got {len(data)}", file=sys.stderr)
@@ -216,7 +217,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts,
-                           calibration=calibration)
+                           calibrations=calibrations)
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         print(f"handbridge bench: {exc}", file=sys.stderr)
         return 1

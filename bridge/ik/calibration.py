@@ -615,32 +615,69 @@ def _linear_fit(cal: Calibration, model, qs: list[np.ndarray], obs: np.ndarray,
     )
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Estimate the population default from recordings: ``python -m bridge.ik.calibration``."""
-    import argparse
-
+def _pooled_frames(paths: list[str], frames_per_recording: int, markerset: MarkerSet,
+                   seconds: float | None = None) -> tuple[np.ndarray, int]:
+    """Labeled frames (F, M, 3) mm from every recording under paths: the first ``seconds`` of
+    each (all of it when None), evenly sampled to at most frames_per_recording, left hands (by
+    the recording's side) mirrored into right ones; and the number of recordings.
+    """
     from ..recordings import find_recordings, load_recording
 
-    parser = argparse.ArgumentParser(description=main.__doc__)
-    parser.add_argument("paths", nargs="+", help="recordings or folders (left hands mirrored)")
-    parser.add_argument("--out", required=True, help="calibration JSON to write")
-    parser.add_argument("--frames-per-recording", type=int, default=30)
-    args = parser.parse_args(argv)
-    ms = default_markerset()
     pooled = []
-    for path in find_recordings(args.paths):
+    for path in find_recordings(paths):
         rec = load_recording(path)
-        x = rec.in_markerset(ms)
-        x = x[np.linspace(0, len(x) - 1, min(args.frames_per_recording, len(x))).astype(int)]
+        x = rec.in_markerset(markerset)
+        if seconds is not None:
+            x = x[: max(int(round(seconds * rec.rate_hz)), 1)]
+        x = x[np.linspace(0, len(x) - 1, min(frames_per_recording, len(x))).astype(int)]
         pooled.append(mirror_points(x) if rec.side == "left" else x)
-    frames = np.concatenate(pooled)
-    cal = Calibration.estimate(frames, ms, side="right", template=None, refine_frames=200,
-                               source=f"population default: {len(pooled)} recordings, "
-                                      f"{len(frames)} frames (han2018, CC BY-NC 4.0)")
-    cal = replace(cal, side=None)
+    if not pooled:
+        raise CalibrationError(f"no recordings (.trc, .csv, .c3d) under {paths}")
+    return np.concatenate(pooled), len(pooled)
+
+
+def add_arguments(parser) -> None:
+    """``handbridge calibrate``: the flags."""
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="labeled recordings of one hand (.trc, Motive .csv, .c3d) or "
+                             "folders of them; a file named *_left.* is a left hand")
+    parser.add_argument("--out", required=True, metavar="FILE", help="calibration JSON to write")
+    parser.add_argument("--seconds", type=float, metavar="S",
+                        help="use only the first S seconds of each recording (a calibration "
+                             "take at the start of a session); default: all of it")
+    parser.add_argument("--frames-per-recording", type=int, default=120,
+                        help="frames used from each recording, evenly spread (default 120)")
+    parser.add_argument("--population", action="store_true",
+                        help="start from the anthropometric estimate instead of the default "
+                             "template (how bridge/data/han19_ik_calibration.json is made)")
+
+
+def run(args) -> int:
+    """Estimate a calibration from labeled recordings and save it (see ``add_arguments``)."""
+    ms = default_markerset()
+    frames, n_rec = _pooled_frames(args.paths, args.frames_per_recording, ms, args.seconds)
+    what = f"{n_rec} recording(s), {len(frames)} frames"
+    if args.population:
+        cal = Calibration.estimate(frames, ms, side="right", template=None, refine_frames=200,
+                                   source=f"population default: {what} (han2018, CC BY-NC 4.0)")
+    else:
+        names = ", ".join(Path(p).name for p in args.paths)
+        first = f", first {args.seconds:g} s" if args.seconds is not None else ""
+        cal = Calibration.estimate(frames, ms, side="right", source=f"{names}{first}")
+    cal = replace(cal, side=None)  # the canonical right hand: it serves either side
     cal.save(args.out)
-    print(f"{args.out}: hand length {cal.hand_length_m * 1e3:.0f} mm, {cal.info}")
+    residual = cal.info.get("residual_after_mm", float("nan"))
+    print(f"{args.out}: {what}, IK residual after calibration {residual:.2f} mm")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m bridge.ik.calibration``: the same as ``handbridge calibrate``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description="estimate a hand calibration")
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -126,3 +126,21 @@ def test_refinement_keeps_what_the_markers_do_not_see_near_the_template(seed):
     solver = IKSolver(HandModel.build(cal, side=seq.truth.side))
     flagged = sum(not is_plausible(solver.solve(x)) for x in seq.markers_mm)
     assert flagged <= 0.15 * len(seq.markers_mm)
+
+
+def test_handbridge_calibrate_writes_a_calibration_of_the_recorded_hand(tmp_path, small_hand,
+                                                                      write_trc, capsys):
+    from bridge.cli import main
+
+    truth, frames = small_hand
+    ms = default_markerset()
+    write_trc(tmp_path / "take_right.trc", frames, ms.names)
+    out = tmp_path / "me.json"
+    assert main(["calibrate", str(tmp_path / "take_right.trc"), "--seconds", "0.5",
+                 "--out", str(out)]) == 0
+    cal = Calibration.load(out, ms)
+    assert cal.info["frames"] == 60  # the first half second at 120 Hz
+    assert cal.hand_length_m == pytest.approx(truth.hand_length_m, rel=0.05)
+    assert cal.side is None  # serves either hand
+    assert "residual after calibration" in capsys.readouterr().out
+    assert main(["calibrate", str(tmp_path / "nothing"), "--out", str(out)]) == 2

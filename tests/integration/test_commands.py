@@ -15,12 +15,8 @@ import time
 import pytest
 import zenoh
 
-from bridge.evaluation.pipeline_bench import (
-    default_data,
-    demo_calibration,
-    run_bench,
-    wait_for_bridge,
-)
+from bridge.demo_data import demo_calibrations
+from bridge.evaluation.pipeline_bench import default_data, run_bench, wait_for_bridge
 from bridge.labeling.model import DEFAULT_MODELS
 from bridge.zenoh_config import loopback_config
 
@@ -94,7 +90,8 @@ def test_demo_runs_from_the_shipped_files_and_prints_a_summary():
 @pytest.mark.slow
 def test_bench_reports_the_documented_keys(tmp_path):
     report = run_bench(default_data(2), rate=120.0, hands=2, seconds=2.0, bursts=True,
-                       sweep=False, progress=lambda *_: None, calibration=demo_calibration())
+                       sweep=False, progress=lambda *_: None,
+                       calibrations=demo_calibrations(("left", "right")))
     for key in ("frames_sent", "frames_received", "dropped", "frame_label_accuracy",
                 "e2e_ms_p50", "e2e_ms_p99", "bridge_ms_p50_tracking", "bridge_ms_p50_relabel",
                 "max_rate_hz_no_drops"):
