@@ -19,10 +19,9 @@ matches each view's prediction to the points (bridge.labeling.matching):
   triad_seen_mm from its predicted place (occluded, or a ghost taken for it): Multi runs too
   and every view votes; with two triad markers seen, the third is placed from the triad's
   side lengths (nearest to the PCA view's guess) for the PalmP view. No triad: PCA and Multi
-  vote. More points than markers: PalmP runs again on
-  the points its first labeling kept (ghosts out) and on those with an unlabeled point
-  exchanged for its nearest kept one; the lowest matching cost plus shape cost
-  (bridge.labeling.shape) wins.
+  vote. More points than markers: PalmP runs again on the points its first labeling kept
+  (ghosts out) and on those with an unlabeled point exchanged for its nearest kept one; the
+  lowest matching cost plus shape cost (bridge.labeling.shape) wins.
 
 The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly as in training
 (bridge.train.dataset), so the networks see at run time the images they learnt on.
