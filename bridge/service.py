@@ -93,6 +93,30 @@ class _RateLimitedLog:
             self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
 
 
+class _CnnShare:
+    """The share of frames that called the CNN, per window of ``window`` frames.
+
+    Tracked hands call the CNN on a few frames in a hundred (reappearing markers); far more
+    means the IK check rejects the tracked labelings, mostly because the hand calibration is
+    not this user's (demo replay, 2,400 two-hand frames: 2 % with each hand's calibration,
+    44 % with the population default).
+    """
+
+    def __init__(self, window: int = 600, limit: float = 0.2) -> None:
+        self.window, self.limit = window, limit
+        self._frames = self._with_cnn = 0
+
+    def add(self, cnn_calls: int) -> float | None:
+        """Count one frame; at the end of a window, its share when above the limit."""
+        self._frames += 1
+        self._with_cnn += cnn_calls > 0
+        if self._frames < self.window:
+            return None
+        share = self._with_cnn / self._frames
+        self._frames = self._with_cnn = 0
+        return share if share > self.limit else None
+
+
 @dataclass
 class _SourceOrder:
     last_frame: int
@@ -127,6 +151,7 @@ class BridgeService:
         self._publishers: dict[str, Any] = {}
         self._sources: list[str] = []
         self._warn = _RateLimitedLog(settings.log_interval_s)
+        self._cnn_share = _CnnShare()
         self._session: Any = None
         self._worker: threading.Thread | None = None
         self._decls: list[Any] = []
@@ -318,6 +343,11 @@ class BridgeService:
                                raw.frame_number, raw.source_id, s.min_extent_mm)
         if info.labeling_errors:
             self._count("labeling_errors", info.labeling_errors)
+        if (share := self._cnn_share.add(info.cnn_calls)) is not None:
+            self._warn.warning("cnn_share", "%.0f %% of the last %d frames needed the CNN: the IK "
+                               "check rejects many tracked labelings. Is the hand calibration "
+                               "(%s) this user's? See `handbridge calibrate`.", 100 * share,
+                               self._cnn_share.window, self.calibration_text())
         pub = self._publisher(raw.source_id)
         t_pub = time.time_ns()
         payload = encode_pose_frame(_with_publish_time(frame, t_pub))
