@@ -228,12 +228,21 @@ class Pipeline:
 class PinocchioIK:
     """HandIK on bridge.ik (Pinocchio): one IKSolver per hand, warm-started frame to frame."""
 
-    def __init__(self, side: str, calibration: Any = None) -> None:
+    def __init__(self, side: str, calibration: Any = None,
+                 auto_calibrate_frames: int = 0) -> None:
+        """calibration: the hand's (None: the population default, then, with
+        auto_calibrate_frames > 0, the hand's own from that many accepted frames:
+        bridge.auto_calibration).
+        """
         from . import ik
+        from .auto_calibration import AutoCalibration
 
         cal = calibration if calibration is not None else ik.Calibration.default()
         self._ik = ik
+        self.side = side
         self.solver = ik.IKSolver(ik.HandModel.build(cal, side=side))
+        self.auto = (AutoCalibration(side, auto_calibrate_frames)
+                     if calibration is None and auto_calibrate_frames > 0 else None)
         self._warm = False
         self._last: tuple[Any, float] | None = None  # last accepted result, its frame time (s)
         self.frame_time_s = 0.0
@@ -259,6 +268,9 @@ class PinocchioIK:
             self.solves += 1
 
     def _check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
+        if self.auto is not None and (cal := self.auto.ready()) is not None:
+            self.solver = self._ik.IKSolver(self._ik.HandModel.build(cal, side=self.side))
+            self._warm, self._last = False, None  # residuals of another model: no reference
         prev = self.solver.q if self._warm else None
         res = self.solver.solve(markers_mm, warm=True)
         if not res.ok and str(res.reason).startswith("too_few_markers"):
@@ -270,6 +282,8 @@ class PinocchioIK:
         if ok:
             self._warm = True
             self._last = (res, self.frame_time_s)
+            if self.auto is not None and not self.auto.done:
+                self.auto.add(markers_mm)
         elif prev is not None:
             self.solver.seed(prev)
         else:
@@ -309,7 +323,8 @@ class PinocchioIK:
 
 def pinocchio_ik_factory(settings: BridgeSettings) -> IKFactory:
     """The IK of the service: bridge.ik with each hand's calibration from the settings
-    (``BridgeSettings.calibration_of``; the default where none is given), loaded once.
+    (``BridgeSettings.calibration_of``; where none is given, the default until the hand's own
+    is estimated from its first ``auto_calibrate_frames`` accepted frames), loaded once.
     """
     from . import ik
 
@@ -317,4 +332,4 @@ def pinocchio_ik_factory(settings: BridgeSettings) -> IKFactory:
     for side in settings.sides:
         path = settings.calibration_of(side)
         cals[side] = ik.Calibration.load(path, default_markerset()) if path else None
-    return lambda side: PinocchioIK(side, cals.get(side))
+    return lambda side: PinocchioIK(side, cals.get(side), settings.auto_calibrate_frames)

@@ -277,8 +277,11 @@ class BridgeService:
         return out
 
     def calibration_text(self) -> str:
-        """Which calibration each hand uses: one file (or "default"), else "side: file, ..."."""
-        per_side = {side: self.settings.calibration_of(side) or "default"
+        """Which calibration each hand uses: one file ("default", or "auto" where the hand
+        calibrates itself), else "side: file, ...".
+        """
+        unset = "auto" if self.settings.auto_calibrate_frames else "default"
+        per_side = {side: self.settings.calibration_of(side) or unset
                     for side in self.settings.sides}
         if len(set(per_side.values())) == 1:
             return next(iter(per_side.values()))

@@ -12,6 +12,8 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "calibration": null,            # hand calibration JSON (bridge.ik), null: the default
       "calibration_left": null,       # one hand's own calibration, in place of "calibration"
       "calibration_right": null,      #   (a glove's markers sit differently on each hand)
+      "auto_calibrate_frames": 240,   # a hand without a file: calibrated from this many
+                                      #   accepted frames in the background (0: never)
       "ik": true,                     # solve IK (false: labeled markers only)
       "queue_size": 6,                # frames waiting for the worker; older ones are dropped
       "block": false,                 # publish poses with congestion control BLOCK, not DROP
@@ -61,6 +63,7 @@ class BridgeSettings:
     calibration: str | None = None
     calibration_left: str | None = None
     calibration_right: str | None = None
+    auto_calibrate_frames: int = 240
     ik: bool = True
     queue_size: int = 6
     block: bool = False
@@ -91,6 +94,11 @@ class BridgeSettings:
                 raise ServiceConfigError(
                     f"{name} must be one of {METHODS}, got {getattr(self, name)!r}"
                 )
+        value = self.auto_calibrate_frames
+        if not isinstance(value, int) or isinstance(value, bool) or not (
+                value == 0 or value >= 20):
+            raise ServiceConfigError(f"auto_calibrate_frames must be 0 or an integer >= 20, "
+                                     f"got {value!r}")
         for name in ("queue_size", "max_points", "max_sources", "reorder_window",
                      "latency_window"):
             value = getattr(self, name)

@@ -141,3 +141,23 @@ def test_each_hand_gets_its_own_calibration_file():
     for side, path in files.items():
         expected = Calibration.load(path, default_markerset())
         assert factory(side).solver.hand.calibration.source == expected.source
+
+
+def test_a_hand_without_a_calibration_file_takes_its_own_after_enough_frames(demo_frames):
+    import time
+
+    from bridge.pipeline import PinocchioIK
+
+    ik = PinocchioIK("right", None, auto_calibrate_frames=30)
+    frames = demo_frames["right"]
+    assert "population default" in ik.solver.hand.calibration.source
+    k, t0 = 0, time.monotonic()
+    while "accepted frames" not in ik.solver.hand.calibration.source:
+        assert time.monotonic() - t0 < 120, "no calibration came back"
+        ik.frame_time_s = k / 120
+        ik.check(frames[k % len(frames)])
+        k += 1
+        if ik.auto.done or k > len(frames):
+            time.sleep(0.02)  # the estimate runs in its own process
+    assert ik.auto.done
+    assert "first 30 accepted frames" in ik.solver.hand.calibration.source

@@ -65,3 +65,9 @@ def test_each_hand_may_have_its_own_calibration():
     assert s.calibration_of("left") == "both.json"
     assert s.calibration_of("right") == "right.json"
     assert BridgeSettings().calibration_of("right") is None
+
+
+@pytest.mark.parametrize("value", [-1, 5, 2.5, True])
+def test_auto_calibrate_frames_is_0_or_enough_frames(value):
+    with pytest.raises(ServiceConfigError, match="auto_calibrate_frames"):
+        BridgeSettings(auto_calibrate_frames=value)

@@ -212,7 +212,7 @@ def test_status_query_reports_counters_and_latency(client, bridge, demo_frames):
     assert 0 < status.latency_p50_ms <= status.latency_p99_ms
     extra = json.loads(replies[0].ok.attachment.to_bytes())
     assert extra["malformed_reasons"] == {"garbage": 1} and extra["dropped"] == 0
-    assert extra["latency_ms_p99"] > 0 and extra["calibration"] == "default"
+    assert extra["latency_ms_p99"] > 0 and extra["calibration"] == "auto"
 
 
 def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, reference_labeler,

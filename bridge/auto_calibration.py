@@ -1,0 +1,77 @@
+"""A hand's IK calibration estimated in the background from the bridge's own accepted frames.
+
+A hand served without a calibration file starts on the population default, which fits a
+given user's hand loosely: the IK check then rejects many correct labelings and the CNN has to
+confirm them (on the demo 44 % of frames, against 2 % with the hand's own calibration).
+``AutoCalibration`` collects the labeled markers (mm, tracker frame) of the first frames the
+check accepted and, once it has ``frames`` of them, estimates the hand's calibration
+(``bridge.ik.Calibration.estimate``) in a child process, so that the frame thread keeps its
+pace; the hand's IK takes it over between two frames. A failed estimate is logged and the
+default stays.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+from concurrent.futures import Future, ProcessPoolExecutor
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+DEFAULT_FRAMES = 240
+"""Accepted frames collected before estimating (2 s at 120 Hz)."""
+
+
+def _estimate(frames_mm: np.ndarray, side: str):
+    """The calibration of frames (F, M, 3) mm of one hand (in the child process)."""
+    from .ik import Calibration
+    from .markerset import default_markerset
+
+    return Calibration.estimate(frames_mm, default_markerset(), side=side,
+                                source=f"bridge: first {len(frames_mm)} accepted frames")
+
+
+class AutoCalibration:
+    """Collects one hand's accepted frames, then estimates its calibration off the frame path."""
+
+    def __init__(self, side: str, frames: int = DEFAULT_FRAMES) -> None:
+        self.side, self.frames = side, frames
+        self._collected: list[np.ndarray] = []
+        self._pool: ProcessPoolExecutor | None = None
+        self._future: Future | None = None
+        self.done = False
+        """True once the estimate came back (or failed): nothing more to collect or wait for."""
+
+    def add(self, markers_mm: np.ndarray) -> None:
+        """Keep the labeled markers (M, 3) mm of a frame the IK check accepted."""
+        if self.done or self._future is not None:
+            return
+        self._collected.append(np.array(markers_mm, dtype=np.float64))
+        if len(self._collected) >= self.frames:
+            self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
+            self._future = self._pool.submit(_estimate, np.stack(self._collected), self.side)
+            self._collected = []
+
+    def ready(self):
+        """The estimated Calibration, once, when it has come back; else None."""
+        if self._future is None or not self._future.done():
+            return None
+        future, self._future = self._future, None
+        self.done = True
+        self._pool.shutdown(wait=False)
+        try:
+            cal = future.result()
+        except Exception as exc:  # a CalibrationError or a dead child: keep the default
+            log.warning("%s hand: no calibration from its first %d frames (%s); the default "
+                        "stays", self.side, self.frames, exc)
+            return None
+        log.info("%s hand: calibrated from its first %d accepted frames (IK residual %.2f mm)",
+                 self.side, self.frames, cal.info.get("residual_after_mm", float("nan")))
+        return cal
+
+    def close(self) -> None:
+        """Stop a running estimate."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
