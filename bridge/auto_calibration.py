@@ -6,7 +6,8 @@ confirm them (on the demo 44 % of frames, against 2 % with the hand's own calibr
 ``AutoCalibration`` collects the labeled markers (mm, tracker frame) of the first frames the
 check accepted and, once it has ``frames`` of them, estimates the hand's calibration
 (``bridge.ik.Calibration.estimate``) in a child process, so that the frame thread keeps its
-pace; the hand's IK takes it over between two frames. A failed estimate is logged and the
+pace (starting the process holds it once, about 15 ms); the hand's IK takes it over between
+two frames. A failed estimate is logged and the
 default stays.
 """
 

@@ -142,6 +142,13 @@ class Pipeline:
         self._spare = spare
         return time.perf_counter() - t0
 
+    def calibrating(self) -> bool:
+        """Whether some hand is still collecting frames for its own calibration (or waiting
+        for it): bridge.auto_calibration.
+        """
+        return any(getattr(ik, "auto", None) is not None and not ik.auto.done
+                   for hands in self._sources.values() for ik in hands.iks.values())
+
     def ik_totals(self) -> tuple[int, int]:
         """(IK solves, ns spent in them) over every hand of every source since start."""
         solves = busy = 0

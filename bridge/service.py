@@ -346,7 +346,8 @@ class BridgeService:
                                raw.frame_number, raw.source_id, s.min_extent_mm)
         if info.labeling_errors:
             self._count("labeling_errors", info.labeling_errors)
-        if (share := self._cnn_share.add(info.cnn_calls)) is not None:
+        share = self._cnn_share.add(info.cnn_calls)
+        if share is not None and not self.pipeline.calibrating():
             self._warn.warning("cnn_share", "%.0f %% of the last %d frames needed the CNN: the IK "
                                "check rejects many tracked labelings. Is the hand calibration "
                                "(%s) this user's? See `handbridge calibrate`.", 100 * share,

@@ -161,3 +161,16 @@ def test_a_hand_without_a_calibration_file_takes_its_own_after_enough_frames(dem
             time.sleep(0.02)  # the estimate runs in its own process
     assert ik.auto.done
     assert "first 30 accepted frames" in ik.solver.hand.calibration.source
+
+
+def test_calibrating_is_true_while_a_hand_collects_frames_for_its_calibration(reference_labeler,
+                                                                            demo_frames):
+    from bridge.pipeline import pinocchio_ik_factory
+
+    frames = raw_frames(demo_frames, 5, np.random.default_rng(1))
+    for n, expected in ((200, True), (0, False)):
+        settings = BridgeSettings(sides=("left", "right"), auto_calibrate_frames=n)
+        pipe = Pipeline(settings, reference_labeler.label, pinocchio_ik_factory(settings))
+        for raw, _ in frames:
+            pipe.process(raw, 0)
+        assert pipe.calibrating() is expected
