@@ -7,8 +7,7 @@ confirm them (on the demo 44 % of frames, against 2 % with the hand's own calibr
 check accepted and, once it has ``frames`` of them, estimates the hand's calibration
 (``bridge.ik.Calibration.estimate``) in a child process, so that the frame thread keeps its
 pace (starting the process holds it once, about 15 ms); the hand's IK takes it over between
-two frames. A failed estimate is logged and the
-default stays.
+two frames. A failed estimate is logged and the default stays.
 """
 
 from __future__ import annotations
@@ -72,7 +71,6 @@ class AutoCalibration:
                  self.side, self.frames, cal.info.get("residual_after_mm", float("nan")))
         return cal
 
-    def close(self) -> None:
-        """Stop a running estimate."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+    def discard(self) -> None:
+        """Forget the frames collected so far (frames that were not this hand's)."""
+        self._collected = []

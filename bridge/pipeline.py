@@ -19,12 +19,11 @@ import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
+from .demo_data import demo_recordings
 from .markerset import MarkerSet, default_markerset
 from .settings import BridgeSettings
 from .tracking.hands import HandSplitter, SideFn
@@ -130,14 +129,15 @@ class Pipeline:
         t0 = time.perf_counter()
         spare = _SourceHands(self.settings, self.label_fn, self.markerset, self.ik_factory,
                              self.side_fn)
-        for side in self.settings.sides:
-            path = resources.files("bridge").joinpath(f"data/demo_{side}.trc")
-            frame = load_recording(Path(str(path))).in_markerset(self.markerset)[0]
+        for side, path in zip(self.settings.sides, demo_recordings(self.settings.sides)):
+            frame = load_recording(path).in_markerset(self.markerset)[0]
             pts = frame[np.isfinite(frame[:, 0])]
             for method in dict.fromkeys((self.settings.method, self.settings.retry_method)):
                 self.label_fn(pts, method=method, side=side, known=None)
             if side in spare.iks:
                 spare.iks[side].check(frame)
+                if getattr(spare.iks[side], "auto", None) is not None:
+                    spare.iks[side].auto.discard()  # the demo's hand, not this user's
         spare.reset()
         self._spare = spare
         return time.perf_counter() - t0

@@ -44,3 +44,13 @@ def test_a_failed_estimate_keeps_the_default(caplog):
         auto.add(np.full((19, 3), np.nan))  # no triad ever seen
     assert _wait(auto) is None and auto.done
     assert "the default stays" in caplog.text
+
+
+def test_discarded_frames_do_not_count():
+    auto = AutoCalibration("right", frames=3)
+    auto.add(np.zeros((19, 3)))
+    auto.add(np.zeros((19, 3)))
+    auto.discard()  # e.g. the bridge's warm-up frame, another hand
+    auto.add(np.zeros((19, 3)))
+    auto.add(np.zeros((19, 3)))
+    assert auto._future is None  # two of three frames: still collecting

@@ -174,3 +174,4 @@ def test_calibrating_is_true_while_a_hand_collects_frames_for_its_calibration(re
         for raw, _ in frames:
             pipe.process(raw, 0)
         assert pipe.calibrating() is expected
+

@@ -10,8 +10,8 @@ subprocesses on a free 127.0.0.1 port; this process is the subscriber (``PoseMon
 replay runs S seconds at HZ (looped, with truth), then the rate is doubled for 2 s runs until
 frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_hz_no_drops``
 (0 when the main run dropped frames already). Default data: the shipped demo recording
-(han2018 User 4) with each hand's shipped IK calibration (``bridge.demo.demo_calibrations``);
-other data gets the population one.
+(han2018 User 4) with each hand's shipped IK calibration (``bridge.demo_data``); with other
+data the bridge calibrates each hand itself (``bridge.auto_calibration``).
 
 JSON keys: ``frames_sent`` (marker frames seen on the wire), ``frames_received`` (pose frames),
 ``dropped`` (sent - received), ``frame_label_accuracy`` (fraction of scored frames in which
@@ -181,7 +181,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "occlusion_bursts": bursts,
         "data": [str(p) for p in data],
         "calibration": ({side: str(p) for side, p in calibrations.items()} if calibrations
-                        else "default"),
+                        else "auto"),
         "bridge_counters": counters,
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
                     "cpus": os.cpu_count(), "python": platform.python_version()},
