@@ -11,6 +11,10 @@ outwards are frozen for that step; every iterate is clipped into the limits. The
 when the step the limits let through moves no marker by more than ``tolerance_m``
 (linearized; counting the clipped part kept a joint pushed at its limit iterating).
 
+The iteration runs in ``bridge.ik._dls_kernel`` (the same algorithm compiled against
+Pinocchio's C++ headers, built by ``pip install``) when that extension is there, else in Python
+below; ``IKConfig.backend`` chooses, and both give the same poses to rounding.
+
 Warm start: the previous frame's solution. Cold start: the wrist from a rigid fit of the
 visible palm markers (the back-of-hand triad, and the MCP and thumb CMC markers at their rest
 positions), every finger joint at 0 (the flat hand).
@@ -29,6 +33,19 @@ from ..errors import IKInputError
 from .geometry import matrix_to_quat_xyzw, mirror_points, mirror_quat_xyzw, rigid_fit
 from .hand_model import HandModel
 from .joints import DIP_PIP_RATIO, FINGERS, joint_index
+
+try:
+    from . import _dls_kernel
+except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
+    _dls_kernel = None
+
+BACKENDS = ("auto", "compiled", "python")
+"""IKConfig.backend: the compiled iteration when built (auto), always, or never."""
+
+
+def compiled_backend_available() -> bool:
+    """Whether ``bridge.ik._dls_kernel`` (the compiled iteration) was built and imports."""
+    return _dls_kernel is not None
 
 _MIRROR_MM = np.array([-1e-3, 1e-3, 1e-3])
 _LEVI_CIVITA = np.zeros((3, 9))
@@ -66,6 +83,8 @@ class _Plan(NamedTuple):
     """Per visibility pattern: what the iterations index with."""
 
     frame_ids: list[int]
+    visible: list[int]
+    """The visible markers' indices in the marker set."""
     mask: np.ndarray
     k: int
     normal: np.ndarray
@@ -130,6 +149,8 @@ class IKConfig:
     """Palm markers (triad, MCPs, thumb CMC) needed to place the wrist."""
     diverged_mm: float = 60.0
     """An RMS residual above this is a failed solve, not a pose."""
+    backend: str = "auto"
+    """'auto' (compiled when built), 'compiled' (an error without it) or 'python'."""
 
     def __post_init__(self) -> None:
         if self.max_iterations_warm < 1 or self.max_iterations_cold < 1:
@@ -138,6 +159,11 @@ class IKConfig:
             raise ValueError(f"tolerance > 0, damping and tie weight >= 0 required, got {self}")
         if self.min_palm_markers < 3:
             raise ValueError(f"min_palm_markers must be >= 3, got {self.min_palm_markers}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend == "compiled" and _dls_kernel is None:
+            raise ValueError("backend 'compiled' asked for, but bridge.ik._dls_kernel was not "
+                             "built (pip install the package with a C++17 compiler present)")
 
 
 class IKSolver:
@@ -178,8 +204,44 @@ class IKSolver:
         self._q_rest = model.configuration(np.eye(3), np.zeros(3), np.zeros(21))
         self._q: np.ndarray | None = None
         self._plans: dict[bytes, _Plan] = {}
+        self._kernel = self._compiled_kernel() if self.config.backend != "python" and \
+            _dls_kernel is not None else None
+        self._marker_frames = self._frame_ids.tolist()
+        self._xr_frames = list(self._xr_ids)
         self._fallback = self._pose(self._q_rest, 0.0, np.zeros(self._n_markers),
                                     np.zeros(self._n_markers, bool), 0, False, "")
+
+    @property
+    def backend(self) -> str:
+        """'compiled' or 'python': where the iterations run."""
+        return "compiled" if self._kernel is not None else "python"
+
+    def _compiled_kernel(self) -> object:
+        """The compiled iteration over a copy of this model, checked against Pinocchio."""
+        m = self._m
+        types, axes = [], np.zeros((m.njoints - 1, 3))
+        for i in range(1, m.njoints):
+            name = m.joints[i].shortname().removeprefix("JointModel")
+            if name == "RevoluteUnaligned":
+                axes[i - 1] = m.joints[i].extract().axis
+            types.append(name)
+        kernel = _dls_kernel.DlsKernel(
+            joint_types=types, parents=[int(p) for p in m.parents[1:]], axes=axes,
+            placements=[p.homogeneous for p in m.jointPlacements[1:]],
+            frame_parents=[int(f.parentJoint) for f in m.frames],
+            frame_placements=[f.placement.homogeneous for f in m.frames],
+            marker_frames=self._frame_ids.tolist(), support=self._support,
+            lower=self._lower, upper=self._upper, abduction_v=self._abd_v.tolist(),
+            flexion_v=self._flex_v.tolist(), abduction_limit=self._abd_limit)
+        q = self._q_rest.copy()
+        q[7:] = 0.5 * (self._lower + self._upper)  # a bent hand: every joint moves something
+        kernel.forward(q)
+        pin.framesForwardKinematics(m, self._d, q)
+        frames = range(m.nframes)
+        want = np.array([self._d.oMf[f].translation for f in frames])
+        if not np.allclose(kernel.positions(list(frames)), want, rtol=0, atol=1e-12):
+            raise RuntimeError("the compiled IK kernel disagrees with Pinocchio's placements")
+        return kernel
 
     def _dip_ties(self, model: HandModel) -> list[tuple[int, int, np.ndarray]]:
         """(velocity index of DIP, of PIP, marker indices on the middle phalanx) per finger."""
@@ -273,7 +335,8 @@ class IKSolver:
         palm_vis = vis[self._palm_idx]
         k = int(vis.sum())
         plan = _Plan(
-            frame_ids=self._frame_ids[vis].tolist(), mask=self._support[vis][:, None, :],
+            frame_ids=self._frame_ids[vis].tolist(), visible=np.flatnonzero(vis).tolist(),
+            mask=self._support[vis][:, None, :],
             k=k, normal=normal, tie_ata=tie_ata, palm_idx=self._palm_idx[palm_vis],
             palm_local=self._palm_local[palm_vis], n_palm=int(palm_vis.sum()),
         )
@@ -311,6 +374,10 @@ class IKSolver:
     def _iterate(self, q: np.ndarray, obs: np.ndarray, plan: _Plan,
                  max_it: int) -> tuple[np.ndarray, np.ndarray, int]:
         """Damped least squares from q; returns q, the final marker errors (K, 3) m, iterations."""
+        if self._kernel is not None:
+            return self._kernel.iterate(q, obs, plan.visible, plan.normal, plan.tie_ata,
+                                        self.config.tolerance_m,
+                                        self.config.abduction_flexion_m_per_rad, max_it)
         m, d = self._m, self._d
         fids, mask = plan.frame_ids, plan.mask
         normal, tie_ata = plan.normal, plan.tie_ata
@@ -351,29 +418,42 @@ class IKSolver:
     # -- results ---------------------------------------------------------------------------------
     def _pose(self, q: np.ndarray, rms: float, err: np.ndarray, vis: np.ndarray, it: int,
               ok: bool, reason: str, fresh: bool = False) -> IKResult:
-        """The outputs for configuration q; fresh: the frame placements in self._d are q's."""
-        d = self._d
-        if not fresh:
-            pin.framesForwardKinematics(self._m, d, q)
-        frames = d.oMf.tolist()
-        h = np.array([frames[i].homogeneous for i in self._xr_ids])
-        pos = h[:, :3, 3]
+        """The outputs for configuration q; fresh: the placements (kernel or self._d) are q's."""
         wrist_p, wrist_q = q[:3].copy(), q[3:7] / np.linalg.norm(q[3:7])
-        # rotations relative to the wrist stay well below 180 degrees (the fast quaternion
-        # path); the world quaternion is then wrist (x) relative, one 4x4 product
-        rel = np.matmul(d.oMi[1].rotation.T, h[:, :3, :3])
-        quat = matrix_to_quat_xyzw(rel) @ _left_product(wrist_q).T
-        quat *= np.where(quat[:, 3:] < 0, -1.0, 1.0)
+        if self._kernel is not None:
+            if not fresh:
+                self._kernel.forward(q)
+            pos = self._kernel.positions(self._xr_frames)
+            quat = self._kernel.orientations(self._xr_frames)
+            model_m = self._kernel.positions(self._marker_frames)
+        else:
+            pos, quat, model_m = self._python_placements(q, wrist_q, fresh)
         if self._mirror:
             pos, quat = mirror_points(pos), mirror_quat_xyzw(quat)
             wrist_p, wrist_q = mirror_points(wrist_p), mirror_quat_xyzw(wrist_q)
         angles = q[7:].copy()
         tie = (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
-        model_mm = np.array([frames[i].translation for i in self._frame_ids]) * 1e3
+        model_mm = model_m * 1e3
         if self._mirror:
             model_mm[:, 0] *= -1.0
         return IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, ok, reason, tie,
                         model_mm)
+
+    def _python_placements(self, q: np.ndarray, wrist_q: np.ndarray,
+                           fresh: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """OpenXR positions (26, 3) m and quaternions (26, 4), marker positions (M, 3) m."""
+        d = self._d
+        if not fresh:
+            pin.framesForwardKinematics(self._m, d, q)
+        frames = d.oMf.tolist()
+        h = np.array([frames[i].homogeneous for i in self._xr_ids])
+        # rotations relative to the wrist stay well below 180 degrees (the fast quaternion
+        # path); the world quaternion is then wrist (x) relative, one 4x4 product
+        rel = np.matmul(d.oMi[1].rotation.T, h[:, :3, :3])
+        quat = matrix_to_quat_xyzw(rel) @ _left_product(wrist_q).T
+        quat *= np.where(quat[:, 3:] < 0, -1.0, 1.0)
+        model_m = np.array([frames[i].translation for i in self._frame_ids])
+        return h[:, :3, 3], quat, model_m
 
     def _fail(self, vis: np.ndarray, reason: str) -> IKResult:
         return self._fallback._replace(ok=False, reason=reason, visible=vis, iterations=0,

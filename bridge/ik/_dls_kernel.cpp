@@ -1,0 +1,269 @@
+// The damped least-squares iteration of bridge/ik/solver.py, compiled against Pinocchio's C++
+// headers: the same algorithm step for step, without the Python overhead around each
+// Pinocchio call (about 60-100 us per iteration in Python, under 10 us here).
+//
+// Units and frames are the Python solver's: metres, radians, the canonical right-hand model in
+// the tracker's right-handed world frame, quaternions (x, y, z, w). The kernel owns its own
+// pinocchio::Model, rebuilt from the joint and frame tables that bridge/ik/solver.py reads off
+// the Python model; the solver checks at construction that both give the same placements.
+// Header-only Pinocchio: nothing links against the pin wheel's libraries.
+
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+
+#include <pybind11/eigen.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <tuple>
+#include <vector>
+
+namespace py = pybind11;
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using Matrix4dRow = Eigen::Matrix<double, 4, 4, Eigen::RowMajor>;
+
+namespace {
+
+pinocchio::SE3 to_se3(const Matrix4dRow& h) {
+  return pinocchio::SE3(h.topLeftCorner<3, 3>(), h.topRightCorner<3, 1>());
+}
+
+class DlsKernel {
+ public:
+  // joint_types[i] for joints 1..n: "FreeFlyer", "RX", "RY", "RZ" or "RevoluteUnaligned"
+  // (axis in axes row i); parents and placements (parent joint frame to joint frame) alike.
+  // Frames: parent joint and placement (parent joint frame to frame); ids follow the order.
+  DlsKernel(const std::vector<std::string>& joint_types, const std::vector<int>& parents,
+            const RowMatrixXd& axes, const std::vector<Matrix4dRow>& placements,
+            const std::vector<int>& frame_parents,
+            const std::vector<Matrix4dRow>& frame_placements, const std::vector<int>& marker_frames,
+            const RowMatrixXd& support, const VectorXd& lower, const VectorXd& upper,
+            const std::vector<int>& abduction_v, const std::vector<int>& flexion_v,
+            const VectorXd& abduction_limit)
+      : marker_frames_(marker_frames), support_(support), lower_(lower), upper_(upper),
+        abd_v_(abduction_v), flex_v_(flexion_v), abd_limit_(abduction_limit) {
+    if (joint_types.size() != parents.size() || joint_types.size() != placements.size() ||
+        static_cast<Index>(joint_types.size()) != axes.rows() || axes.cols() != 3)
+      throw std::invalid_argument("joint tables disagree in length");
+    for (size_t i = 0; i < joint_types.size(); ++i) {
+      const std::string& t = joint_types[i];
+      const std::string name = "j" + std::to_string(i + 1);
+      const pinocchio::SE3 m = to_se3(placements[i]);
+      if (t == "FreeFlyer")
+        model_.addJoint(parents[i], pinocchio::JointModelFreeFlyer(), m, name);
+      else if (t == "RX")
+        model_.addJoint(parents[i], pinocchio::JointModelRX(), m, name);
+      else if (t == "RY")
+        model_.addJoint(parents[i], pinocchio::JointModelRY(), m, name);
+      else if (t == "RZ")
+        model_.addJoint(parents[i], pinocchio::JointModelRZ(), m, name);
+      else if (t == "RevoluteUnaligned")
+        model_.addJoint(parents[i],
+                        pinocchio::JointModelRevoluteUnaligned(Eigen::Vector3d(axes.row(i))), m,
+                        name);
+      else
+        throw std::invalid_argument("unsupported joint type " + t);
+    }
+    if (frame_parents.size() != frame_placements.size())
+      throw std::invalid_argument("frame tables disagree in length");
+    // a fresh model already has the universe frame (id 0) and one frame per joint; the given
+    // frames replace that numbering, so the kernel keeps its own id table
+    for (size_t f = 0; f < frame_parents.size(); ++f) {
+      frame_ids_.push_back(static_cast<int>(model_.addFrame(
+          pinocchio::Frame("f" + std::to_string(f), frame_parents[f], to_se3(frame_placements[f]),
+                           pinocchio::OP_FRAME))));
+    }
+    for (int f : marker_frames_) check_frame(f);
+    const Index nv = model_.nv;
+    if (support_.rows() != static_cast<Index>(marker_frames_.size()) || support_.cols() != nv)
+      throw std::invalid_argument("support must be (markers, nv)");
+    if (lower_.size() != nv - 6 || upper_.size() != nv - 6)
+      throw std::invalid_argument("limits must have nv - 6 entries");
+    if (abd_v_.size() != flex_v_.size() || abd_limit_.size() != static_cast<Index>(abd_v_.size()))
+      throw std::invalid_argument("abduction and flexion tables disagree in length");
+    data_ = pinocchio::Data(model_);
+  }
+
+  int nq() const { return model_.nq; }
+  int nv() const { return model_.nv; }
+
+  // Damped least squares from q towards the observed markers obs (K, 3), metres, of the markers
+  // `visible` (K indices into the marker set). normal: J-independent part of the normal matrix
+  // (damping and DIP-PIP ties, nv x nv); tie_ata its tie block (nv - 6 square). Returns q, the
+  // final marker errors (K, 3) and the iterations, like IKSolver._iterate.
+  std::tuple<VectorXd, RowMatrixXd, int> iterate(VectorXd q, const RowMatrixXd& obs,
+                                                 const std::vector<int>& visible,
+                                                 const MatrixXd& normal, const MatrixXd& tie_ata,
+                                                 double tolerance, double w_af, int max_it) {
+    const Index nv = model_.nv, nq = model_.nq, na = nv - 6;
+    const Index k = static_cast<Index>(visible.size());
+    if (q.size() != nq) throw std::invalid_argument("q must have nq entries");
+    if (obs.rows() != k || obs.cols() != 3) throw std::invalid_argument("obs must be (K, 3)");
+    if (normal.rows() != nv || normal.cols() != nv || tie_ata.rows() != na ||
+        tie_ata.cols() != na)
+      throw std::invalid_argument("normal must be (nv, nv) and tie_ata (nv - 6, nv - 6)");
+    for (int v : visible)
+      if (v < 0 || v >= static_cast<int>(marker_frames_.size()))
+        throw std::out_of_range("visible marker index out of range");
+    RowMatrixXd e(k, 3);
+    MatrixXd jm(3 * k, nv), a(nv, nv);
+    VectorXd g(nv), dq(nv), q_next(nq);
+    int it = 0;
+    while (true) {
+      pinocchio::computeJointJacobians(model_, data_, q);
+      pinocchio::updateFramePlacements(model_, data_);
+      for (Index r = 0; r < k; ++r)
+        e.row(r) = obs.row(r) - data_.oMf[marker_frame(visible[r])].translation().transpose();
+      if (it == max_it) return {q, e, it};
+      for (Index r = 0; r < k; ++r) {
+        const Eigen::Vector3d p = data_.oMf[marker_frame(visible[r])].translation();
+        const auto jlin = data_.J.topRows<3>();
+        const auto jang = data_.J.bottomRows<3>();
+        // the velocity of a point moving with the joint: v - p x w
+        jm.middleRows<3>(3 * r) = jlin - pinocchio::skew(p) * jang;
+        for (Index c = 0; c < nv; ++c)
+          if (support_(visible[r], c) == 0.0) jm.middleRows<3>(3 * r).col(c).setZero();
+      }
+      a.noalias() = jm.transpose() * jm;
+      a += normal;
+      g.noalias() = jm.transpose() * Eigen::Map<const VectorXd>(e.data(), 3 * k);
+      g.tail(na).noalias() -= tie_ata * q.tail(na);
+      if (w_af != 0.0) abduction_flexion_prior(q, a, g, w_af);
+      const auto ang = q.tail(na);
+      dq = spd_solve(a, g);
+      bool any_blocked = false;
+      std::vector<Index> blocked;
+      for (Index j = 0; j < na; ++j) {
+        if ((ang[j] <= lower_[j] && dq[6 + j] < 0) || (ang[j] >= upper_[j] && dq[6 + j] > 0)) {
+          blocked.push_back(6 + j);
+          any_blocked = true;
+        }
+      }
+      if (any_blocked) {  // at a limit, stepping outwards: frozen for this step
+        for (Index b : blocked) {
+          a.row(b).setZero();
+          a.col(b).setZero();
+          g[b] = 0.0;
+          a(b, b) = 1.0;
+        }
+        dq = spd_solve(a, g);
+      }
+      pinocchio::integrate(model_, q, dq, q_next);
+      for (Index j = 0; j < na; ++j) {
+        q_next[7 + j] = std::min(std::max(q_next[7 + j], lower_[j]), upper_[j]);
+        dq[6 + j] = q_next[7 + j] - q[7 + j];  // the step the limits let through
+      }
+      q = q_next;
+      ++it;
+      if ((jm * dq).cwiseAbs().maxCoeff() < tolerance) max_it = it;  // converged: one more pass
+    }
+  }
+
+  // Forward kinematics of q into the kernel's placements (not needed right after iterate).
+  void forward(const VectorXd& q) {
+    if (q.size() != model_.nq) throw std::invalid_argument("q must have nq entries");
+    pinocchio::framesForwardKinematics(model_, data_, q);
+  }
+
+  // Positions (n, 3), metres, of the given frames (indices into the frame tables).
+  RowMatrixXd positions(const std::vector<int>& frames) const {
+    RowMatrixXd out(frames.size(), 3);
+    for (size_t i = 0; i < frames.size(); ++i)
+      out.row(i) = data_.oMf[checked(frames[i])].translation().transpose();
+    return out;
+  }
+
+  // Orientations (n, 4) of the given frames as unit quaternions (x, y, z, w), w >= 0.
+  RowMatrixXd orientations(const std::vector<int>& frames) const {
+    RowMatrixXd out(frames.size(), 4);
+    for (size_t i = 0; i < frames.size(); ++i) {
+      Eigen::Quaterniond quat(data_.oMf[checked(frames[i])].rotation());
+      quat.normalize();
+      if (quat.w() < 0) quat.coeffs() *= -1.0;
+      out.row(i) = quat.coeffs().transpose();  // Eigen stores (x, y, z, w)
+    }
+    return out;
+  }
+
+ private:
+  int marker_frame(int marker) const { return frame_ids_[marker_frames_[marker]]; }
+
+  void check_frame(int f) const {
+    if (f < 0 || f >= static_cast<int>(frame_ids_.size()))
+      throw std::out_of_range("frame index out of range");
+  }
+
+  int checked(int f) const {
+    check_frame(f);
+    return frame_ids_[f];
+  }
+
+  static VectorXd spd_solve(const MatrixXd& a, const VectorXd& b) {
+    Eigen::LLT<MatrixXd> llt(a);
+    if (llt.info() == Eigen::Success) return llt.solve(b);
+    return a.completeOrthogonalDecomposition().solve(b);  // least squares, like lstsq
+  }
+
+  // Soft wall: MCP abduction beyond its limit times cos(flexion) costs w per radian
+  // (IKSolver._abduction_flexion_prior).
+  void abduction_flexion_prior(const VectorXd& q, MatrixXd& a, VectorXd& g, double w) const {
+    for (size_t i = 0; i < abd_v_.size(); ++i) {
+      const Index ia = abd_v_[i], jf = flex_v_[i];
+      const double abd = q[ia + 1], flex = q[jf + 1];
+      const double fc = std::min(std::max(flex, 0.0), M_PI / 2);
+      const double over = std::abs(abd) - abd_limit_[i] * std::cos(fc);
+      if (!(over > 0)) continue;
+      const bool bent = flex > 0 && flex < M_PI / 2;
+      const double r = w * over;
+      const double ja = w * ((abd > 0) - (abd < 0));
+      const double jfl = bent ? w * abd_limit_[i] * std::sin(fc) : 0.0;
+      a(ia, ia) += ja * ja;
+      a(jf, jf) += jfl * jfl;
+      a(ia, jf) += ja * jfl;
+      a(jf, ia) += ja * jfl;
+      g[ia] -= ja * r;
+      g[jf] -= jfl * r;
+    }
+  }
+
+  pinocchio::Model model_;
+  pinocchio::Data data_;
+  std::vector<int> frame_ids_;
+  std::vector<int> marker_frames_;
+  RowMatrixXd support_;
+  VectorXd lower_, upper_;
+  std::vector<int> abd_v_, flex_v_;
+  VectorXd abd_limit_;
+};
+
+}  // namespace
+
+PYBIND11_MODULE(_dls_kernel, m) {
+  m.doc() = "The IK solver's damped least-squares iteration, compiled (bridge/ik/solver.py).";
+  py::class_<DlsKernel>(m, "DlsKernel")
+      .def(py::init<const std::vector<std::string>&, const std::vector<int>&, const RowMatrixXd&,
+                    const std::vector<Matrix4dRow>&, const std::vector<int>&,
+                    const std::vector<Matrix4dRow>&, const std::vector<int>&, const RowMatrixXd&,
+                    const VectorXd&, const VectorXd&, const std::vector<int>&,
+                    const std::vector<int>&, const VectorXd&>(),
+           py::arg("joint_types"), py::arg("parents"), py::arg("axes"), py::arg("placements"),
+           py::arg("frame_parents"), py::arg("frame_placements"), py::arg("marker_frames"),
+           py::arg("support"), py::arg("lower"), py::arg("upper"), py::arg("abduction_v"),
+           py::arg("flexion_v"), py::arg("abduction_limit"))
+      .def_property_readonly("nq", &DlsKernel::nq)
+      .def_property_readonly("nv", &DlsKernel::nv)
+      .def("iterate", &DlsKernel::iterate, py::arg("q"), py::arg("obs"), py::arg("visible"),
+           py::arg("normal"), py::arg("tie_ata"), py::arg("tolerance"), py::arg("w_af"),
+           py::arg("max_it"))
+      .def("forward", &DlsKernel::forward, py::arg("q"))
+      .def("positions", &DlsKernel::positions, py::arg("frames"))
+      .def("orientations", &DlsKernel::orientations, py::arg("frames"));
+}

@@ -1,0 +1,42 @@
+"""Builds the compiled IK kernel; everything else about the package is in pyproject.toml.
+
+``bridge/ik/_dls_kernel.cpp`` is the IK solver's damped least-squares iteration written against
+Pinocchio's C++ headers (header-only: nothing links to the pin wheel's libraries) and bound with
+pybind11. The headers come from the build requirements: libpinocchio, cmeel-boost and
+cmeel-eigen install them under ``cmeel.prefix/include``. The extension is optional: without a
+C++17 compiler the package still installs and the IK runs in Python, slower, with the same
+results (``bridge.ik.solver``; tests/ik/test_dls_kernel.py says when the kernel is missing).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from pybind11.setup_helpers import Pybind11Extension
+from setuptools import setup
+
+
+def cmeel_include_dirs() -> list[str]:
+    """The cmeel prefix's include dirs (Pinocchio, Boost; Eigen under eigen3) on sys.path."""
+    for entry in sys.path:
+        include = Path(entry) / "cmeel.prefix" / "include"
+        if (include / "pinocchio").is_dir() and (include / "eigen3").is_dir():
+            return [str(include), str(include / "eigen3")]
+    raise RuntimeError("the Pinocchio and Eigen headers (build requirements libpinocchio and "
+                       "cmeel-eigen) are not on sys.path")
+
+
+kernel = Pybind11Extension(
+    "bridge.ik._dls_kernel",
+    ["bridge/ik/_dls_kernel.cpp"],
+    include_dirs=cmeel_include_dirs(),
+    # the definitions Pinocchio's CMake target pinocchio::pinocchio_headers sets
+    define_macros=[("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+                   ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
+                   ("BOOST_FUSION_INVOKE_MAX_ARITY", "12")],
+    cxx_std=17,
+    optional=True,
+)
+
+setup(ext_modules=[kernel])
