@@ -34,7 +34,6 @@ false-flag rates on User 4.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -286,15 +285,19 @@ def is_plausible(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
                               dt_s=dt_s).ok
 
 
-@lru_cache(maxsize=16)
-def _tips_of(markerset: MarkerSet) -> np.ndarray:
-    return np.array([i for i, m in enumerate(markerset.markers) if m.joint in TIP_JOINTS],
-                    dtype=int)
+_TIPS: dict[int, tuple[MarkerSet, np.ndarray]] = {}
+"""id(marker set) -> (the set, its tip indices): hashing a MarkerSet costs ~10 us a frame."""
 
 
 def tip_indices(solver: IKSolver) -> np.ndarray:
     """Indices of the fingertip markers (``TIP_JOINTS``) in the solver's marker set."""
-    return _tips_of(solver.hand.markerset)
+    markerset = solver.hand.markerset
+    known = _TIPS.get(id(markerset))
+    if known is None or known[0] is not markerset:
+        tips = np.array([i for i, m in enumerate(markerset.markers) if m.joint in TIP_JOINTS],
+                        dtype=int)
+        known = _TIPS[id(markerset)] = (markerset, tips)
+    return known[1]
 
 
 def sigma_cost(result: IKResult, sigma_mm: np.ndarray | float | None = None) -> float:
