@@ -7,11 +7,15 @@ a BridgeStatus (protobuf; the reply's attachment holds every counter as JSON), a
 liveliness token
 ``handtrack/v1/alive/bridge/<bridge_id>``.
 
-Threads: Zenoh's callback stamps the receive time, decodes (a malformed payload is counted
-there) and appends the frame to a bounded queue (``queue_size``, default 6); when it is full the
-oldest frame is dropped and counted as ``skipped``, so a slow frame never builds latency. One
-worker thread orders the frames, runs the Pipeline and publishes. Failure modes (each counted,
-logged at most once per ``log_interval_s``, and the service keeps running): docs/service.md.
+Threads: Zenoh's callback stamps the receive time and decodes (a malformed payload is counted
+there). When the bridge is idle (no frame in work or waiting, and the last one finished at least
+``INLINE_GAP_NS`` before: no backlog in the link) the callback runs the frame itself, saving the
+wake-up of another thread (about 0.13 ms on the 2-core VM). Otherwise it appends the frame to a
+bounded queue (``queue_size``, default 6); when that is full the oldest frame is dropped and
+counted as ``skipped``, so a slow frame never builds latency; the worker thread takes the queue.
+One frame is in work at a time, in arrival order: ordering, the Pipeline and publishing.
+Failure modes (each counted, logged at most once per ``log_interval_s``, and the service keeps
+running): docs/service.md.
 """
 
 from __future__ import annotations
@@ -45,6 +49,10 @@ from .wire.convert import (
     encode_pose_frame,
     encode_status,
 )
+
+INLINE_GAP_NS = 200_000
+"""A frame that arrives within this of the last frame's end is a backlog: it goes to the queue
+(where drop-oldest bounds the latency) instead of running in Zenoh's callback."""
 
 log = logging.getLogger(__name__)
 
@@ -145,7 +153,9 @@ class BridgeService:
         self._latency_ns = np.zeros(settings.latency_window, dtype=np.int64)
         self._n_latency = 0
         self._queue: deque[tuple[RawMarkerFrame, int]] = deque()
-        self._cond = threading.Condition()
+        self._cond = threading.Condition()  # the queue, _busy and _idle_since_ns
+        self._busy = False  # a frame is in work (in the worker or in Zenoh's callback)
+        self._idle_since_ns = 0
         self._stop = threading.Event()
         self._order: dict[str, _SourceOrder] = {}
         self._publishers: dict[str, Any] = {}
@@ -238,12 +248,19 @@ class BridgeService:
             self._warn.warning("malformed", "malformed frame on %s: %s", sample.key_expr, exc)
             return
         with self._cond:
-            if len(self._queue) >= self.settings.queue_size:
-                self._queue.popleft()
-                with self._lock:
-                    self.counters.skipped += 1
-            self._queue.append((raw, t))
-            self._cond.notify()
+            inline = not self._busy and not self._queue and \
+                t - self._idle_since_ns >= INLINE_GAP_NS and not self._stop.is_set()
+            if inline:
+                self._busy = True
+            else:
+                if len(self._queue) >= self.settings.queue_size:
+                    self._queue.popleft()
+                    with self._lock:
+                        self.counters.skipped += 1
+                self._queue.append((raw, t))
+                self._cond.notify()
+        if inline:
+            self._run(raw, t)
 
     def _on_query(self, query: zenoh.Query) -> None:
         payload = encode_status(self.status())
@@ -272,9 +289,17 @@ class BridgeService:
             latency_ms_p50=self.latency_ms(50), latency_ms_p90=self.latency_ms(90),
             latency_ms_p99=self.latency_ms(99), sources=list(self._sources),
             models=list(self.models), calibration=self.calibration_text(),
-            version=__version__, bridge_id=self.settings.bridge_id,
+            version=__version__, bridge_id=self.settings.bridge_id, ik_backend=self.ik_backend(),
         )
         return out
+
+    def ik_backend(self) -> str:
+        """Where the IK iterations run: "compiled" (bridge.ik._dls_kernel), "python" or "off"."""
+        if not self.settings.ik:
+            return "off"
+        from .ik.solver import compiled_backend_available
+
+        return "compiled" if compiled_backend_available() else "python"
 
     def calibration_text(self) -> str:
         """Which calibration each hand uses: one file ("default", or "auto" where the hand
@@ -316,18 +341,28 @@ class BridgeService:
     def _work(self) -> None:
         while not self._stop.is_set():
             with self._cond:
-                if not self._queue:
+                if not self._queue or self._busy:
                     self._cond.wait(timeout=0.1)
-                if not self._queue:
+                if not self._queue or self._busy:
                     continue
                 raw, t_recv = self._queue.popleft()
-            try:
-                self._handle(raw, t_recv)
-            except Exception as exc:  # a bug must not stop the bridge: log, count, go on
-                log.exception("frame %d from %s failed: %s", raw.frame_number, raw.source_id,
-                              exc)
-                with self._lock:
-                    self.counters.labeling_errors += 1
+                self._busy = True
+            self._run(raw, t_recv)
+
+    def _run(self, raw: RawMarkerFrame, t_recv: int) -> None:
+        """Handle one frame (the caller set _busy); then hand the queue to the worker."""
+        try:
+            self._handle(raw, t_recv)
+        except Exception as exc:  # a bug must not stop the bridge: log, count, go on
+            log.exception("frame %d from %s failed: %s", raw.frame_number, raw.source_id, exc)
+            with self._lock:
+                self.counters.labeling_errors += 1
+        finally:
+            with self._cond:
+                self._busy = False
+                self._idle_since_ns = time.time_ns()
+                if self._queue:
+                    self._cond.notify()
 
     def _count(self, name: str, n: int = 1) -> None:
         with self._lock:

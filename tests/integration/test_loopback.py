@@ -213,6 +213,7 @@ def test_status_query_reports_counters_and_latency(client, bridge, demo_frames):
     extra = json.loads(replies[0].ok.attachment.to_bytes())
     assert extra["malformed_reasons"] == {"garbage": 1} and extra["dropped"] == 0
     assert extra["latency_ms_p99"] > 0 and extra["calibration"] == "auto"
+    assert extra["ik_backend"] == "off"  # this bridge runs without IK
 
 
 def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, reference_labeler,
@@ -234,6 +235,38 @@ def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, referenc
         assert wait_until(lambda: svc.counters.published + svc.counters.skipped == 30)
         assert svc.counters.skipped >= 20  # the worker was stuck on frame 0
         assert poses.frames[-1].frame_number == 29  # the newest frame is never the one dropped
+
+
+def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
+        endpoint, reference_labeler, demo_frames):
+    release, threads = threading.Event(), []
+    settings = BridgeSettings(sides=("left", "right"), ik=False, queue_size=16, block=True)
+    with BridgeService(settings, loopback_config(listen=[endpoint]), reference_labeler.label,
+                       warm_up=False) as svc, \
+            zenoh.open(loopback_config(connect=[endpoint])) as session:
+        process = svc.pipeline.process
+
+        def recorded(raw, t_recv):
+            threads.append(threading.current_thread().name)
+            if raw.frame_number == 0:
+                release.wait(2.0)  # frame 0 holds the bridge until released: a backlog builds
+            return process(raw, t_recv)
+
+        svc.pipeline.process = recorded
+        poses = Poses(session)
+        pub = markers_pub(session)
+        send(pub, demo_frames, range(0, 12))
+        time.sleep(0.2)
+        release.set()
+        assert wait_until(lambda: svc.counters.published == 12)
+        time.sleep(0.1)  # idle again
+        send(pub, demo_frames, [12])
+        assert wait_until(lambda: len(poses.frames) == 13)
+        numbers = [p.frame_number for p in poses.frames]
+    assert threads[0] != "bridge-worker"  # the first frame found the bridge idle
+    assert "bridge-worker" in threads[1:12]  # frames that waited for it went through the queue
+    assert threads[12] != "bridge-worker"  # idle again: in the callback
+    assert numbers == list(range(13)) and svc.counters.skipped == 0
 
 
 def test_random_payloads_never_stop_the_bridge(client, bridge, demo_frames):
