@@ -70,6 +70,8 @@ class MonitorSummary:
     frame_label_accuracy: float
     e2e_ms_p50: float
     e2e_ms_p99: float
+    e2e_ms_p99_tracking: float
+    """e2e p99 over the frames in which every hand was tracked (no CNN call)."""
     bridge_ms_p50_tracking: float
     bridge_ms_p50_relabel: float
     bridge_ms_p99: float
@@ -203,6 +205,7 @@ class PoseMonitor:
             frame_label_accuracy=float(np.mean(correct)) if correct else float("nan"),
             e2e_ms_p50=pct(e2e, 50),
             e2e_ms_p99=pct(e2e, 99),
+            e2e_ms_p99_tracking=pct(e2e[~rel], 99) if len(rel) else float("nan"),
             bridge_ms_p50_tracking=pct(bridge[~rel], 50) if len(rel) else float("nan"),
             bridge_ms_p50_relabel=pct(bridge[rel], 50) if len(rel) else float("nan"),
             bridge_ms_p99=pct(bridge, 99),
