@@ -17,11 +17,14 @@ matches each view's prediction to the points (bridge.labeling.matching):
   (bridge.labeling.triad; the geometric triangle search when they do not), give the PalmP
   view (PalmP network); the lower cost of the two views wins. A triad marker farther than
   triad_seen_mm from its predicted place (occluded, or a ghost taken for it): Multi runs too
-  and every view votes; with two triad markers seen, the third is placed from the triad's
-  side lengths (nearest to the PCA view's guess) for the PalmP view. No triad: PCA and Multi
-  vote. More points than markers: PalmP runs again on the points its first labeling kept
-  (ghosts out) and on those with an unlabeled point exchanged for its nearest kept one; the
-  lowest matching cost plus shape cost (bridge.labeling.shape) wins.
+  and every view votes (not when labels are known: a tracked hand's partial relabel, where
+  the known labels fix most points and Multi's ~5 ms bought nothing: 99.12 % of two-hand
+  demo frames right with bursts either way, ``bridge.evaluation.frame_cost``); with two
+  triad markers seen, the third is placed from the triad's side lengths (nearest to the PCA
+  view's guess) for the PalmP view. No triad: PCA and Multi vote. More points than markers:
+  PalmP runs again on the points its first labeling kept (ghosts out) and on those with an
+  unlabeled point exchanged for its nearest kept one; the lowest matching cost plus shape cost
+  (bridge.labeling.shape) wins.
 
 The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly as in training
 (bridge.train.dataset), so the networks see at run time the images they learnt on.
@@ -317,7 +320,7 @@ class Labeler:
         self.times.triad_ns += time.perf_counter_ns() - t0
         with_triad = [(c, f) for c, f in zip(clouds, frames) if f is not None]
         self._views([c for c, _ in with_triad], "palmp", [f for _, f in with_triad], "palmp")
-        fallback += [c for c, _ in with_triad if c.triad_doubtful]
+        fallback += [c for c, _ in with_triad if c.triad_doubtful and c.known is None]
         self._multi(fallback)
         for c in fallback:
             c.fuse = True

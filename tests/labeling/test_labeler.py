@@ -125,6 +125,31 @@ def test_a_tracked_hand_with_its_triad_known_gets_one_palmp_view(labeler, user4_
     assert labeler.times.views >= 2  # one triad label unknown: PCA view and search first
 
 
+def test_a_tracked_hand_with_a_triad_marker_hidden_gets_no_multi_views(labeler, user4_frames,
+                                                                       markerset):
+    """From scratch a hidden triad marker brings Multi's 20 views in; with known labels the
+    PCA and PalmP views place the few markers still to label.
+    """
+    tri = list(markerset.triad_indices)
+    rng = np.random.default_rng(7)
+    right = total = 0
+    for f in user4_frames[:40]:
+        frame = f.copy()
+        frame[tri[2]] = np.nan
+        pts, truth = unlabeled_cloud(frame, 0, rng)
+        labeler.times.reset()
+        labeler.label(pts, "palmp")
+        assert labeler.times.views >= 1 + len(labeler.multi_directions)
+        known = np.where(np.isin(truth, [1, 5, 8, 11, 14]), -1, truth)  # five reappear
+        labeler.times.reset()
+        r = labeler.label(pts, "palmp", known=known)
+        assert labeler.times.views < len(labeler.multi_directions)
+        pending = known < 0
+        right += (r.labels == truth)[pending].sum()
+        total += pending.sum()
+    assert right / total > 0.97
+
+
 def test_missing_or_foreign_models_are_refused(tmp_path):
     with pytest.raises(ModelError, match="missing models"):
         Labeler.from_models(tmp_path)
