@@ -8,7 +8,9 @@ Replays the shipped demo recording (han2018 User 4) through the bridge's Pipelin
 shipped models and each hand's shipped IK calibration, the way the service's worker does
 (decode, split, track, CNN when needed, IK, pose, encode), and prints per frame: the whole, the
 IK part, and the rest, best and median, for frames where every hand was tracked and for frames
-with a CNN call. Times in ms from ``time.perf_counter_ns``.
+with a CNN call, and the share of frames labeled fully right (``monitor.frame_correct``, as
+the bench scores them). Times in ms from ``time.perf_counter_ns``. Deterministic but for the
+times: the same frames, bursts and labels on every run.
 """
 
 from __future__ import annotations
@@ -22,11 +24,19 @@ from ..demo_data import demo_calibrations, demo_recordings
 from ..pipeline import Pipeline, pinocchio_ik_factory
 from ..settings import BridgeSettings
 from ..sources import ReplayConfig, ReplaySource
-from ..wire.convert import decode_marker_frame, encode_marker_frame, encode_pose_frame
+from ..wire.convert import (
+    MarkerTruthOut,
+    decode_marker_frame,
+    encode_marker_frame,
+    encode_pose_frame,
+)
+from .monitor import frame_correct
 
 
 def measure(frames: int, hands: int, bursts: bool) -> dict[str, np.ndarray]:
-    """Per-frame times (ns) of the whole frame and its IK part, and whether the CNN ran."""
+    """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
+    whether every marker was labeled right.
+    """
     from ..labeling import Labeler
 
     sides = ("left", "right") if hands == 2 else ("right",)
@@ -35,7 +45,7 @@ def measure(frames: int, hands: int, bursts: bool) -> dict[str, np.ndarray]:
     pipe = Pipeline(settings, Labeler.from_models().label, pinocchio_ik_factory(settings))
     source = ReplaySource.from_paths(demo_recordings(sides),
                                      ReplayConfig(loop=True, occlusion_bursts=bursts))
-    total, ik_part, cnn = [], [], []
+    total, ik_part, cnn, correct = [], [], [], []
     for k, frame in enumerate(source):
         if k >= frames:
             break
@@ -49,7 +59,11 @@ def measure(frames: int, hands: int, bursts: bool) -> dict[str, np.ndarray]:
         total.append(time.perf_counter_ns() - t0)
         ik_part.append(pipe.ik_totals()[1] - ik_before)
         cnn.append(info.cnn_calls > 0)
-    return {"total": np.array(total), "ik": np.array(ik_part), "cnn": np.array(cnn)}
+        truth = MarkerTruthOut("cost", frame.frame_number, frame.truth_labels, frame.truth_hand,
+                               source.hand_sides)
+        correct.append(frame_correct(frame.points_mm, truth, pose))
+    return {"total": np.array(total), "ik": np.array(ik_part), "cnn": np.array(cnn),
+            "correct": np.array(correct)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -70,6 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:9s} {sel.sum():5d} frames, {args.hands} hand(s): whole best {t.min():.3f} "
               f"median {np.median(t):.3f} ms | IK best {i.min():.3f} median {np.median(i):.3f} "
               f"ms | rest best {(t - i).min():.3f} median {np.median(t - i):.3f} ms")
+    print(f"frames fully right: {r['correct'].mean():.2%} of {len(r['correct'])}; "
+          f"CNN called in {r['cnn'].mean():.2%}")
     return 0
 
 
