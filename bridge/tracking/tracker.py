@@ -64,7 +64,10 @@ class TrackerConfig:
     gate_mm: largest distance between a label's predicted position and the point it keeps.
     min_tracked: fewer carried labels than this and the hand counts as lost (full relabel).
     max_gap_s: a longer time between frames also counts as lost (the hand may have moved).
-    method / retry_method: CNN methods for relabeling and for the retry after a failed check.
+    method / retry_method: CNN methods for relabeling and for the retry after a failed check
+    (no retry when the relabel already answered with retry_method: PalmP falls back to Multi's
+    views when a triad marker is hidden, and Multi again cost 5 ms for nothing: 99.12 % of
+    two-hand demo frames right with bursts either way, ``bridge.evaluation.frame_cost``).
     shape_weight_mm2: weight of the shape term (in squared spreads) against the prediction
     term (mm^2) when deciding a swap; 0 turns the swap search off.
     swap_margin_mm2: only pairs whose swap costs the prediction less than this are tried.
@@ -323,8 +326,12 @@ class HandTracker:
                     labels, payload = fixed
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
         if n >= cfg.min_points:
+            answered: set[str] = set()
             for method in dict.fromkeys((cfg.method, cfg.retry_method)):
+                if method in answered:  # PalmP fell back to Multi's views: no second Multi
+                    continue
                 res = self.label_fn(pts, method=method, side=self.side, known=None)
+                answered.add(res.method)
                 calls += 1
                 labels = _as_labels(res.labels, n, self.n_labels)
                 if carried_try is not None and np.array_equal(labels, carried_try[0]):

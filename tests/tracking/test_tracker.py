@@ -142,6 +142,19 @@ def test_failed_check_relabels_then_retries_with_multi(truth_labeler, demo_frame
     assert results[0].check == "ik" and results[0].cnn_calls == 2
 
 
+def test_no_multi_retry_when_palmp_already_answered_with_multi(truth_labeler, demo_frames):
+    class FellBack:  # PalmP without a triad answers with Multi's vote, as the Labeler does
+        def __init__(self, result):
+            self.labels, self.cost_mm2, self.method = result.labels, result.cost_mm2, "multi"
+
+    def label(points_mm, **kwargs):
+        return FellBack(truth_labeler.label(points_mm, **kwargs))
+
+    tracker = HandTracker(label, "right", 19, check=lambda markers: (False, 1.0, None))
+    run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(9))
+    assert [m for m, _, _ in truth_labeler.calls] == ["palmp"]  # rejected, and no second Multi
+
+
 def test_every_labeling_implausible_resets_the_track(truth_labeler, demo_frames):
     tracker = HandTracker(truth_labeler.label, "right", 19, check=lambda m: (False, 1.0, None))
     _, results = run(tracker, truth_labeler, demo_frames["right"][:2],
