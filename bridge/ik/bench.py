@@ -1,4 +1,5 @@
-"""IK speed benchmark: ``python -m bridge.ik.bench [--frames N] [--data RECORDING] [--seed S]``.
+"""IK speed benchmark: ``python -m bridge.ik.bench [--frames N] [--data RECORDING] [--seed S]
+[--backend auto|compiled|python]``.
 
 Prints the median warm-start and cold-start time per hand per frame (microseconds, one
 thread: wall time from ``time.perf_counter_ns`` and this thread's CPU time from
@@ -42,11 +43,15 @@ def _frames(args: argparse.Namespace) -> tuple[object, np.ndarray]:
     return seq.truth, seq.markers_mm
 
 
-def bench(model, frames: np.ndarray, cold_every: int = 5) -> dict[str, float]:
-    """Median µs and iterations of warm solves over frames, cold solves on every cold_every."""
-    from .solver import IKSolver
+def bench(model, frames: np.ndarray, cold_every: int = 5,
+          backend: str = "auto") -> dict[str, float]:
+    """Median µs and iterations of warm solves over frames, cold solves on every cold_every;
+    backend: ``IKConfig.backend`` (where the iterations run).
+    """
+    from .solver import IKConfig, IKSolver
 
-    warm, cold = IKSolver(model), IKSolver(model)
+    config = IKConfig(backend=backend)
+    warm, cold = IKSolver(model, config), IKSolver(model, config)
     warm.solve(frames[0], warm=False)
     t_warm, t_cold, c_warm, c_cold, it_warm, it_cold = [], [], [], [], [], []
     clock, cpu = time.perf_counter_ns, time.thread_time_ns
@@ -74,16 +79,26 @@ def bench(model, frames: np.ndarray, cold_every: int = 5) -> dict[str, float]:
     }
 
 
+def backend_used(backend: str) -> str:
+    """The backend an IKSolver with this setting uses: compiled or python."""
+    from .solver import compiled_backend_available
+
+    return "compiled" if backend != "python" and compiled_backend_available() else "python"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its numbers."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=2000, help="frames to solve (default 2000)")
     parser.add_argument("--data", help="a labeled recording instead of a synthetic hand")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--backend", choices=["auto", "compiled", "python"], default="auto",
+                        help="where the iterations run (default: compiled when built)")
     args = parser.parse_args(argv)
     model, frames = _frames(args)
-    res = bench(model, frames)
-    print(f"frames: {len(frames)} ({'recording ' + args.data if args.data else 'synthetic'})")
+    res = bench(model, frames, backend=args.backend)
+    print(f"frames: {len(frames)} ({'recording ' + args.data if args.data else 'synthetic'}), "
+          f"backend {backend_used(args.backend)}")
     for k, v in res.items():
         print(f"{k}: {v:.1f}")
     return 0

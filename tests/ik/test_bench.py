@@ -10,3 +10,8 @@ def test_bench_prints_warm_and_cold(capsys):
     out = capsys.readouterr().out
     for key in ("us_per_frame_warm:", "us_per_frame_cold:", "iterations_warm:"):
         assert key in out
+
+
+def test_bench_runs_the_python_iterations_on_request(capsys):
+    assert main(["--frames", "10", "--backend", "python"]) == 0
+    assert "backend python" in capsys.readouterr().out
