@@ -3,40 +3,55 @@
 ``bridge/ik/_dls_kernel.cpp`` is the IK solver's damped least-squares iteration written against
 Pinocchio's C++ headers (header-only: nothing links to the pin wheel's libraries) and bound with
 pybind11. The headers come from the build requirements: libpinocchio, cmeel-boost and
-cmeel-eigen install them under ``cmeel.prefix/include``. The extension is optional: without a
-C++17 compiler the package still installs and the IK runs in Python, slower, with the same
-results (``bridge.ik.solver``; tests/ik/test_dls_kernel.py says when the kernel is missing).
+cmeel-eigen install them under ``cmeel.prefix/include`` (the kernel builds its own model, so
+the headers' Pinocchio 4 need not be the runtime pin's version). The extension is optional:
+without a C++17 compiler, pybind11 or the headers (a build without isolation) the package
+still installs and the IK runs in Python, slower, with the same results (``bridge.ik.solver``;
+``tests/ik/test_dls_kernel.py`` says when the kernel is missing).
 """
 
 from __future__ import annotations
 
 import sys
+import warnings
 from pathlib import Path
 
-from pybind11.setup_helpers import Pybind11Extension
 from setuptools import setup
 
 
-def cmeel_include_dirs() -> list[str]:
+def cmeel_include_dirs() -> list[str] | None:
     """The cmeel prefix's include dirs (Pinocchio, Boost; Eigen under eigen3) on sys.path."""
     for entry in sys.path:
         include = Path(entry) / "cmeel.prefix" / "include"
         if (include / "pinocchio").is_dir() and (include / "eigen3").is_dir():
             return [str(include), str(include / "eigen3")]
-    raise RuntimeError("the Pinocchio and Eigen headers (build requirements libpinocchio and "
-                       "cmeel-eigen) are not on sys.path")
+    return None
 
 
-kernel = Pybind11Extension(
-    "bridge.ik._dls_kernel",
-    ["bridge/ik/_dls_kernel.cpp"],
-    include_dirs=cmeel_include_dirs(),
-    # the definitions Pinocchio's CMake target pinocchio::pinocchio_headers sets
-    define_macros=[("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
-                   ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
-                   ("BOOST_FUSION_INVOKE_MAX_ARITY", "12")],
-    cxx_std=17,
-    optional=True,
-)
+def kernel_extensions() -> list:
+    """The kernel's extension, or none (with a warning) when its build tools are missing."""
+    try:
+        from pybind11.setup_helpers import Pybind11Extension
+    except ImportError:
+        warnings.warn("pybind11 missing: the IK kernel is not built (the IK runs in Python)",
+                      stacklevel=1)
+        return []
+    include = cmeel_include_dirs()
+    if include is None:
+        warnings.warn("Pinocchio / Eigen headers (build requirements libpinocchio, cmeel-eigen) "
+                      "missing: the IK kernel is not built (the IK runs in Python)", stacklevel=1)
+        return []
+    return [Pybind11Extension(
+        "bridge.ik._dls_kernel",
+        ["bridge/ik/_dls_kernel.cpp"],
+        include_dirs=include,
+        # the definitions Pinocchio's CMake target pinocchio::pinocchio_headers sets
+        define_macros=[("BOOST_MPL_LIMIT_LIST_SIZE", "30"), ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+                       ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
+                       ("BOOST_FUSION_INVOKE_MAX_ARITY", "12")],
+        cxx_std=17,
+        optional=True,
+    )]
 
-setup(ext_modules=[kernel])
+
+setup(ext_modules=kernel_extensions())

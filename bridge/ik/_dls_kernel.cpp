@@ -17,6 +17,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -31,6 +32,8 @@ using RowMatrixXd = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen:
 using Matrix4dRow = Eigen::Matrix<double, 4, 4, Eigen::RowMajor>;
 
 namespace {
+
+constexpr double kHalfPi = static_cast<double>(EIGEN_PI) / 2;
 
 pinocchio::SE3 to_se3(const Matrix4dRow& h) {
   return pinocchio::SE3(h.topLeftCorner<3, 3>(), h.topRightCorner<3, 1>());
@@ -74,8 +77,8 @@ class DlsKernel {
     }
     if (frame_parents.size() != frame_placements.size())
       throw std::invalid_argument("frame tables disagree in length");
-    // a fresh model already has the universe frame (id 0) and one frame per joint; the given
-    // frames replace that numbering, so the kernel keeps its own id table
+    // a fresh model already has the universe frame (id 0), so the given frames (the Python
+    // model's, universe included) get other ids here: the kernel keeps its own id table
     for (size_t f = 0; f < frame_parents.size(); ++f) {
       frame_ids_.push_back(static_cast<int>(model_.addFrame(
           pinocchio::Frame("f" + std::to_string(f), frame_parents[f], to_se3(frame_placements[f]),
@@ -89,6 +92,9 @@ class DlsKernel {
       throw std::invalid_argument("limits must have nv - 6 entries");
     if (abd_v_.size() != flex_v_.size() || abd_limit_.size() != static_cast<Index>(abd_v_.size()))
       throw std::invalid_argument("abduction and flexion tables disagree in length");
+    for (size_t i = 0; i < abd_v_.size(); ++i)  // velocity indices of finger joints
+      if (abd_v_[i] < 6 || abd_v_[i] >= nv || flex_v_[i] < 6 || flex_v_[i] >= nv)
+        throw std::out_of_range("abduction or flexion index out of range");
     data_ = pinocchio::Data(model_);
   }
 
@@ -110,12 +116,16 @@ class DlsKernel {
     if (normal.rows() != nv || normal.cols() != nv || tie_ata.rows() != na ||
         tie_ata.cols() != na)
       throw std::invalid_argument("normal must be (nv, nv) and tie_ata (nv - 6, nv - 6)");
+    if (k == 0) throw std::invalid_argument("no visible markers");
+    if (max_it < 0) throw std::invalid_argument("max_it must be >= 0");
     for (int v : visible)
       if (v < 0 || v >= static_cast<int>(marker_frames_.size()))
         throw std::out_of_range("visible marker index out of range");
     RowMatrixXd e(k, 3);
     MatrixXd jm(3 * k, nv), a(nv, nv);
     VectorXd g(nv), dq(nv), q_next(nq);
+    std::vector<Index> blocked;
+    blocked.reserve(na);
     int it = 0;
     while (true) {
       pinocchio::computeJointJacobians(model_, data_, q);
@@ -139,15 +149,11 @@ class DlsKernel {
       if (w_af != 0.0) abduction_flexion_prior(q, a, g, w_af);
       const auto ang = q.tail(na);
       dq = spd_solve(a, g);
-      bool any_blocked = false;
-      std::vector<Index> blocked;
-      for (Index j = 0; j < na; ++j) {
-        if ((ang[j] <= lower_[j] && dq[6 + j] < 0) || (ang[j] >= upper_[j] && dq[6 + j] > 0)) {
+      blocked.clear();
+      for (Index j = 0; j < na; ++j)
+        if ((ang[j] <= lower_[j] && dq[6 + j] < 0) || (ang[j] >= upper_[j] && dq[6 + j] > 0))
           blocked.push_back(6 + j);
-          any_blocked = true;
-        }
-      }
-      if (any_blocked) {  // at a limit, stepping outwards: frozen for this step
+      if (!blocked.empty()) {  // at a limit, stepping outwards: frozen for this step
         for (Index b : blocked) {
           a.row(b).setZero();
           a.col(b).setZero();
@@ -218,10 +224,10 @@ class DlsKernel {
     for (size_t i = 0; i < abd_v_.size(); ++i) {
       const Index ia = abd_v_[i], jf = flex_v_[i];
       const double abd = q[ia + 1], flex = q[jf + 1];
-      const double fc = std::min(std::max(flex, 0.0), M_PI / 2);
+      const double fc = std::min(std::max(flex, 0.0), kHalfPi);
       const double over = std::abs(abd) - abd_limit_[i] * std::cos(fc);
       if (!(over > 0)) continue;
-      const bool bent = flex > 0 && flex < M_PI / 2;
+      const bool bent = flex > 0 && flex < kHalfPi;
       const double r = w * over;
       const double ja = w * ((abd > 0) - (abd < 0));
       const double jfl = bent ? w * abd_limit_[i] * std::sin(fc) : 0.0;

@@ -22,6 +22,7 @@ positions), every finger joint at 0 (the flat hand).
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -38,6 +39,8 @@ try:
     from . import _dls_kernel
 except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
     _dls_kernel = None
+
+log = logging.getLogger(__name__)
 
 BACKENDS = ("auto", "compiled", "python")
 """IKConfig.backend: the compiled iteration when built (auto), always, or never."""
@@ -204,8 +207,7 @@ class IKSolver:
         self._q_rest = model.configuration(np.eye(3), np.zeros(3), np.zeros(21))
         self._q: np.ndarray | None = None
         self._plans: dict[bytes, _Plan] = {}
-        self._kernel = self._compiled_kernel() if self.config.backend != "python" and \
-            _dls_kernel is not None else None
+        self._kernel = self._kernel_or_none()
         self._marker_frames = self._frame_ids.tolist()
         self._xr_frames = list(self._xr_ids)
         self._fallback = self._pose(self._q_rest, 0.0, np.zeros(self._n_markers),
@@ -216,7 +218,22 @@ class IKSolver:
         """'compiled' or 'python': where the iterations run."""
         return "compiled" if self._kernel is not None else "python"
 
-    def _compiled_kernel(self) -> object:
+    def _kernel_or_none(self) -> _dls_kernel.DlsKernel | None:
+        """The compiled iteration for this model as the backend setting asks: None for
+        'python' or when it is not built; in 'auto' also (with a warning) when it refuses
+        the model or disagrees with Pinocchio; in 'compiled' that is an error.
+        """
+        if self.config.backend == "python" or _dls_kernel is None:
+            return None
+        try:
+            return self._compiled_kernel()
+        except (RuntimeError, ValueError, TypeError, IndexError) as exc:
+            if self.config.backend == "compiled":
+                raise
+            log.warning("compiled IK kernel not used, the Python loop runs instead: %s", exc)
+            return None
+
+    def _compiled_kernel(self) -> _dls_kernel.DlsKernel:
         """The compiled iteration over a copy of this model, checked against Pinocchio."""
         m = self._m
         types, axes = [], np.zeros((m.njoints - 1, 3))
@@ -237,9 +254,12 @@ class IKSolver:
         q[7:] = 0.5 * (self._lower + self._upper)  # a bent hand: every joint moves something
         kernel.forward(q)
         pin.framesForwardKinematics(m, self._d, q)
-        frames = range(m.nframes)
-        want = np.array([self._d.oMf[f].translation for f in frames])
-        if not np.allclose(kernel.positions(list(frames)), want, rtol=0, atol=1e-12):
+        frames = list(range(m.nframes))
+        pos = np.array([self._d.oMf[f].translation for f in frames])
+        quat = matrix_to_quat_xyzw(np.array([self._d.oMf[f].rotation for f in frames]))
+        same_turn = np.abs((kernel.orientations(frames) * quat).sum(axis=1))  # 1: same rotation
+        if not (np.allclose(kernel.positions(frames), pos, rtol=0, atol=1e-12)
+                and np.allclose(same_turn, 1.0, rtol=0, atol=1e-9)):
             raise RuntimeError("the compiled IK kernel disagrees with Pinocchio's placements")
         return kernel
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from bridge.ik import Calibration, HandModel, IKSolver
+from bridge.ik import Calibration, HandModel, IKSolver, solver
 from bridge.ik.solver import IKConfig, compiled_backend_available
 from bridge.ik.synthetic import synthetic_hand
 from bridge.markerset import default_markerset
@@ -20,9 +21,14 @@ needs_kernel = pytest.mark.skipif(not compiled_backend_available(),
 
 
 def test_the_kernel_is_built_by_the_install():
-    # pip install builds it (setup.py); without it the bridge misses its IK time budget
-    assert compiled_backend_available(), (
-        "bridge.ik._dls_kernel is missing: reinstall with a C++17 compiler (pip install -e .)")
+    # pip install builds it (setup.py); without it the bridge misses its IK time budget. It is
+    # optional (no compiler: the Python loop), so only CI (.ci/run) insists.
+    if not compiled_backend_available():
+        message = ("bridge.ik._dls_kernel is missing: reinstall with a C++17 compiler "
+                   "(pip install -e .); the IK runs in Python, about four times slower")
+        if os.environ.get("HANDBRIDGE_REQUIRE_KERNEL") == "1":
+            pytest.fail(message)
+        pytest.skip(message)
 
 
 def _assert_same(a, b):
@@ -86,6 +92,39 @@ def test_the_kernel_refuses_inputs_of_the_wrong_shape(default_model):
         kernel.iterate(q, **{**ok, "visible": [0, 99]})
     with pytest.raises(IndexError, match="out of range"):
         kernel.positions([10_000])
+    with pytest.raises(ValueError, match="no visible markers"):
+        kernel.iterate(q, **{**ok, "obs": np.zeros((0, 3)), "visible": []})
+    with pytest.raises(ValueError, match="max_it"):
+        kernel.iterate(q, **{**ok, "max_it": -1})
+
+
+@needs_kernel
+def test_they_agree_where_the_normal_equations_are_singular(default_model):
+    # no damping, no soft terms, only the palm seen: the finger joints are unobserved, so the
+    # normal matrix is singular and both take the least-squares (minimum norm) step
+    config = dict(damping_m=0.0, dip_tie_m_per_rad=0.0, abduction_flexion_m_per_rad=0.0)
+    seq = synthetic_hand(Calibration.default(), np.random.default_rng(4), 5, side="right",
+                         scale_range=(1.0, 1.0), max_missing=0)
+    x = seq.markers_mm[2].copy()
+    palm = [k for k, m in enumerate(default_model.markerset.markers) if m.segment == "palm"]
+    x[np.setdiff1d(np.arange(len(x)), palm)] = np.nan
+    results = [IKSolver(seq.truth, IKConfig(backend=b, **config)).solve(x, warm=False)
+               for b in ("compiled", "python")]
+    _assert_same(*results)
+
+
+@needs_kernel
+def test_auto_falls_back_to_python_when_the_kernel_refuses_a_model(default_model, monkeypatch,
+                                                                    caplog):
+    class Refusing:
+        def __init__(self, **kwargs):
+            raise ValueError("unsupported joint type RUBX")
+
+    monkeypatch.setattr(solver._dls_kernel, "DlsKernel", Refusing)
+    assert IKSolver(default_model).backend == "python"
+    assert "unsupported joint type" in caplog.text
+    with pytest.raises(ValueError, match="unsupported joint type"):
+        IKSolver(default_model, IKConfig(backend="compiled"))
 
 
 def test_an_unknown_backend_is_refused():
