@@ -296,6 +296,9 @@ def tip_indices(solver: IKSolver) -> np.ndarray:
     if known is None or known[0] is not markerset:
         tips = np.array([i for i, m in enumerate(markerset.markers) if m.joint in TIP_JOINTS],
                         dtype=int)
+        tips.setflags(write=False)
+        if len(_TIPS) > 64:
+            _TIPS.clear()
         known = _TIPS[id(markerset)] = (markerset, tips)
     return known[1]
 
