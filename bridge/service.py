@@ -9,8 +9,11 @@ liveliness token
 
 Threads: Zenoh's callback stamps the receive time and decodes (a malformed payload is counted
 there). When the bridge is idle (no frame in work or waiting, and the last one finished at least
-``INLINE_GAP_NS`` before: no backlog in the link) the callback runs the frame itself, saving the
-wake-up of another thread (about 0.13 ms on the 2-core VM). Otherwise it appends the frame to a
+``INLINE_GAP_NS`` before: no backlog in the link; puts that never block; the source's publisher
+declared) the callback runs the frame itself, saving the wake-up of another thread (about
+0.13 ms on the 2-core VM); while it does, later frames wait in the link, unstamped, so the
+bridge's own latency figures leave that wait out (the subscriber's end-to-end times do not).
+Otherwise it appends the frame to a
 bounded queue (``queue_size``, default 6); when that is full the oldest frame is dropped and
 counted as ``skipped``, so a slow frame never builds latency; the worker thread takes the queue.
 One frame is in work at a time, in arrival order: ordering, the Pipeline and publishing.
@@ -206,10 +209,20 @@ class BridgeService:
                  poses_key("*"), status_key(s.bridge_id))
 
     def close(self) -> None:
-        """Stop the worker, undeclare, close the session (idempotent)."""
+        """Stop taking frames, let the one in work finish, stop the worker, undeclare, close
+        the session (idempotent).
+        """
         self._stop.set()
+        if self._decls:  # the subscriber first: no new frame starts in Zenoh's callback
+            try:
+                self._decls[0].undeclare()
+            except Exception as exc:  # zenoh.ZError after the session went away
+                log.debug("undeclare: %s", exc)
+            self._decls = self._decls[1:]
         with self._cond:
             self._cond.notify_all()
+            if not self._cond.wait_for(lambda: not self._busy, timeout=5.0):
+                log.warning("a frame was still in work after 5 s at shutdown")
         if self._worker is not None:
             self._worker.join(timeout=5.0)
             self._worker = None
@@ -248,8 +261,7 @@ class BridgeService:
             self._warn.warning("malformed", "malformed frame on %s: %s", sample.key_expr, exc)
             return
         with self._cond:
-            inline = not self._busy and not self._queue and \
-                t - self._idle_since_ns >= INLINE_GAP_NS and not self._stop.is_set()
+            inline = self._may_work_inline(raw, t)
             if inline:
                 self._busy = True
             else:
@@ -261,6 +273,16 @@ class BridgeService:
                 self._cond.notify()
         if inline:
             self._run(raw, t)
+
+    def _may_work_inline(self, raw: RawMarkerFrame, t_recv: int) -> bool:
+        """Whether Zenoh's callback may work on this frame itself (the caller holds _cond):
+        the bridge is idle and not behind (INLINE_GAP_NS), the frame's publisher exists (no
+        declaring inside a callback) and puts never block (``block`` off: a put that waits
+        for the link must not hold the thread that reads it).
+        """
+        return (not self._busy and not self._queue and not self._stop.is_set()
+                and not self.settings.block and raw.source_id in self._publishers
+                and t_recv - self._idle_since_ns >= INLINE_GAP_NS)
 
     def _on_query(self, query: zenoh.Query) -> None:
         payload = encode_status(self.status())
@@ -361,8 +383,8 @@ class BridgeService:
             with self._cond:
                 self._busy = False
                 self._idle_since_ns = time.time_ns()
-                if self._queue:
-                    self._cond.notify()
+                if self._queue or self._stop.is_set():  # the worker, or close() waiting
+                    self._cond.notify_all()
 
     def _count(self, name: str, n: int = 1) -> None:
         with self._lock:

@@ -237,36 +237,76 @@ def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, referenc
         assert poses.frames[-1].frame_number == 29  # the newest frame is never the one dropped
 
 
+def _recording_process(svc, hold_frame, release):
+    """Wrap svc.pipeline.process: record each frame's thread and how many ran at once, and
+    hold frame hold_frame until release is set (2 s at most).
+    """
+    process, seen = svc.pipeline.process, {"threads": [], "running": 0, "most": 0}
+
+    def recorded(raw, t_recv):
+        seen["running"] += 1
+        seen["most"] = max(seen["most"], seen["running"])
+        seen["threads"].append(threading.current_thread().name)
+        try:
+            if raw.frame_number == hold_frame:
+                release.wait(2.0)
+            return process(raw, t_recv)
+        finally:
+            seen["running"] -= 1
+
+    svc.pipeline.process = recorded
+    return seen
+
+
 def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
         endpoint, reference_labeler, demo_frames):
-    release, threads = threading.Event(), []
-    settings = BridgeSettings(sides=("left", "right"), ik=False, queue_size=16, block=True)
+    release = threading.Event()
+    settings = BridgeSettings(sides=("left", "right"), ik=False, queue_size=16)
     with BridgeService(settings, loopback_config(listen=[endpoint]), reference_labeler.label,
                        warm_up=False) as svc, \
             zenoh.open(loopback_config(connect=[endpoint])) as session:
-        process = svc.pipeline.process
-
-        def recorded(raw, t_recv):
-            threads.append(threading.current_thread().name)
-            if raw.frame_number == 0:
-                release.wait(2.0)  # frame 0 holds the bridge until released: a backlog builds
-            return process(raw, t_recv)
-
-        svc.pipeline.process = recorded
+        seen = _recording_process(svc, 1, release)
         poses = Poses(session)
         pub = markers_pub(session)
-        send(pub, demo_frames, range(0, 12))
+        send(pub, demo_frames, [0])  # a new source: its publisher is declared by the worker
+        assert wait_until(lambda: svc.counters.published == 1)
+        time.sleep(0.1)
+        send(pub, demo_frames, range(1, 13))  # frame 1 holds the bridge: a backlog builds
         time.sleep(0.2)
         release.set()
-        assert wait_until(lambda: svc.counters.published == 12)
+        assert wait_until(lambda: svc.counters.published == 13)
         time.sleep(0.1)  # idle again
-        send(pub, demo_frames, [12])
-        assert wait_until(lambda: len(poses.frames) == 13)
+        send(pub, demo_frames, [13])
+        assert wait_until(lambda: len(poses.frames) == 14)
         numbers = [p.frame_number for p in poses.frames]
-    assert threads[0] != "bridge-worker"  # the first frame found the bridge idle
-    assert "bridge-worker" in threads[1:12]  # frames that waited for it went through the queue
-    assert threads[12] != "bridge-worker"  # idle again: in the callback
-    assert numbers == list(range(13)) and svc.counters.skipped == 0
+    threads = seen["threads"]
+    assert threads[0] == "bridge-worker" and threads[1] != "bridge-worker"  # idle: callback
+    assert "bridge-worker" in threads[2:13]  # frames that waited went through the queue
+    assert threads[13] != "bridge-worker"  # idle again: in the callback
+    assert numbers == list(range(14)) and svc.counters.skipped == 0
+    assert seen["most"] == 1  # one frame in work at a time
+
+
+def test_close_waits_for_a_frame_in_work_in_the_callback(endpoint, reference_labeler,
+                                                         demo_frames):
+    release = threading.Event()
+    settings = BridgeSettings(sides=("left", "right"), ik=False)
+    with BridgeService(settings, loopback_config(listen=[endpoint]), reference_labeler.label,
+                       warm_up=False) as svc, \
+            zenoh.open(loopback_config(connect=[endpoint])) as session:
+        seen = _recording_process(svc, 1, release)
+        poses = Poses(session)
+        pub = markers_pub(session)
+        send(pub, demo_frames, [0])
+        assert wait_until(lambda: svc.counters.published == 1)
+        time.sleep(0.1)
+        send(pub, demo_frames, [1])
+        assert wait_until(lambda: seen["running"] == 1)  # frame 1 is held in the callback
+        threading.Timer(0.3, release.set).start()
+        svc.close()  # waits for frame 1, which still publishes
+        assert svc.counters.published == 2 and svc.counters.labeling_errors == 0
+        assert wait_until(lambda: len(poses.frames) == 2)
+    assert seen["threads"][1] != "bridge-worker"
 
 
 def test_random_payloads_never_stop_the_bridge(client, bridge, demo_frames):
