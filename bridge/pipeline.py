@@ -77,7 +77,8 @@ class _SourceHands:
             s: HandTracker(label_fn, s, len(markerset), settings.tracker,
                            check=self.iks[s].check if s in self.iks else None,
                            marker_errors=getattr(self.iks.get(s), "marker_errors", None),
-                           model_markers=getattr(self.iks.get(s), "model_markers", None))
+                           model_markers=getattr(self.iks.get(s), "model_markers", None),
+                           anchors=tuple(markerset.triad_indices))
             for s in settings.sides
         }
         self.scene = SceneTracker(HandSplitter(settings.split, side_fn), trackers)

@@ -176,6 +176,29 @@ def test_a_static_ghost_is_not_sent_to_the_labeler_every_frame(truth_labeler, de
     assert calls[0] == 0 and len(calls) <= 3  # asked again only after 30 frames
 
 
+def test_new_points_while_every_label_is_carried_are_ghosts_without_the_cnn(truth_labeler,
+                                                                             demo_frames):
+    frames = demo_frames["right"][:20]
+    rng = np.random.default_rng(12)
+    moving = [rng.uniform(-300, 300, size=(2, 3)) for _ in frames]  # new ghosts every frame
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    acc, results = run(tracker, truth_labeler, frames, rng, ghosts=moving)
+    assert acc == 1.0
+    assert [i for i, r in enumerate(results) if r.cnn_calls] == [0]  # the first frame only
+
+
+def test_the_relabel_after_a_rejected_tracked_labeling_keeps_the_anchors(truth_labeler,
+                                                                         demo_frames):
+    verdicts = iter([True] * 3 + [False, True])
+    tracker = HandTracker(truth_labeler.label, "right", 19, anchors=(16, 17, 18),
+                          check=lambda markers: (next(verdicts), 1.0, None))
+    rng = np.random.default_rng(13)
+    run(tracker, truth_labeler, demo_frames["right"][:4], rng)
+    method, _, known = truth_labeler.calls[-1]
+    assert method == "palmp" and sorted(known[known >= 0].tolist()) == [16, 17, 18]
+    assert tracker.is_tracking
+
+
 @pytest.mark.parametrize("kwargs", [
     {"gate_mm": 0.0}, {"min_tracked": 0}, {"shape_weight_mm2": -1.0},
     {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5},
