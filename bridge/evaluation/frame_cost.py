@@ -3,6 +3,7 @@
 ::
 
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
+                                           [--ghosts G]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
 shipped models and each hand's shipped IK calibration, the way the service's worker does
@@ -33,7 +34,7 @@ from ..wire.convert import (
 from .monitor import frame_correct
 
 
-def measure(frames: int, hands: int, bursts: bool) -> dict[str, np.ndarray]:
+def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
     whether every marker was labeled right.
     """
@@ -44,7 +45,8 @@ def measure(frames: int, hands: int, bursts: bool) -> dict[str, np.ndarray]:
         f"calibration_{s}": str(p) for s, p in demo_calibrations(sides).items()})
     pipe = Pipeline(settings, Labeler.from_models().label, pinocchio_ik_factory(settings))
     source = ReplaySource.from_paths(demo_recordings(sides),
-                                     ReplayConfig(loop=True, occlusion_bursts=bursts))
+                                     ReplayConfig(loop=True, occlusion_bursts=bursts,
+                                                              ghosts=ghosts))
     total, ik_part, cnn, correct = [], [], [], []
     for k, frame in enumerate(source):
         if k >= frames:
@@ -72,8 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=1200)
     p.add_argument("--hands", type=int, choices=[1, 2], default=2)
     p.add_argument("--occlusion-bursts", action="store_true")
+    p.add_argument("--ghosts", type=int, default=0, help="ghost points a frame (the publisher's)")
     args = p.parse_args(argv)
-    r = measure(args.frames, args.hands, args.occlusion_bursts)
+    r = measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts)
     skip = 10  # the first frames build caches
     for name, sel in (("tracking", ~r["cnn"]), ("with CNN", r["cnn"])):
         sel = sel.copy()
