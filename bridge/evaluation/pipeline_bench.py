@@ -13,7 +13,9 @@ frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_h
 (han2018 User 4) with each hand's shipped IK calibration (``bridge.demo_data``); with other
 data the bridge calibrates each hand itself (``bridge.auto_calibration``).
 
-JSON keys: ``frames_sent`` (marker frames seen on the wire), ``frames_received`` (pose frames),
+JSON keys: ``frames_sent`` (marker frames the publisher put), ``marker_frames_seen`` (those
+this process received: fewer when the publisher's Zenoh dropped some towards it),
+``frames_received`` (pose frames),
 ``dropped`` (sent - received), ``frame_label_accuracy`` (fraction of scored frames in which
 every visible marker of every hand is labeled right), ``e2e_ms_p50/p99`` (publish to pose
 received), ``bridge_ms_p50_tracking`` / ``bridge_ms_p50_relabel`` (bridge time per frame, all
@@ -30,6 +32,7 @@ import json
 import math
 import os
 import platform
+import re
 import signal
 import subprocess
 import sys
@@ -88,7 +91,7 @@ def query_counters(session: zenoh.Session, bridge_id: str) -> dict[str, Any]:
 
 
 class _Markers:
-    """Counts the marker frames on the wire (what the publisher really sent)."""
+    """Counts the marker frames that reach this process."""
 
     def __init__(self, session: zenoh.Session) -> None:
         from ..keys import markers_key
@@ -105,14 +108,19 @@ class _Markers:
 
 def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float, bursts: bool,
             seed: int = 0) -> int:
-    """Run ``handbridge publish`` to the end, connected to every endpoint; its exit code."""
+    """Run ``handbridge publish`` to the end, connected to every endpoint; the frames it put
+    (its last "sent N frames" line), or RuntimeError when it fails.
+    """
     frames = max(1, int(round(rate * seconds)))
     connect = [a for e in endpoints for a in ("--connect", e)]
     cmd = _cli("publish", *connect, "--source-id", SOURCE_ID, "--rate", f"{rate:g}",
                "--truth", "--loop", "--frames", str(frames), "--seed", str(seed),
                *(["--occlusion-bursts"] if bursts else []), *map(str, data))
-    return subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                          timeout=seconds + 60).returncode
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60)
+    counts = re.findall(r"sent (\d+) frames", done.stdout)
+    if done.returncode != 0 or not counts:
+        raise RuntimeError(f"handbridge publish failed ({done.returncode}): {done.stderr[-2000:]}")
+    return int(counts[-1])
 
 
 def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts: bool,
@@ -135,24 +143,23 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             time.sleep(0.3)
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
-            publish([endpoint, mine], data, rate, seconds, bursts)
+            sent = publish([endpoint, mine], data, rate, seconds, bursts)
             time.sleep(0.5)
             main = monitor.summary()
-            sent = markers.n
+            seen = markers.n
             counters = query_counters(session, BRIDGE_ID)
             max_rate = rate if sent - main.frames_received == 0 else 0.0
             sweep_log = []
             r = rate * 2
             while sweep and max_rate and r <= MAX_SWEEP_HZ:
                 monitor.reset()
-                markers.n = 0
                 time.sleep(SWEEP_SECONDS / 4)  # a silence: the bridge takes it as a restart
-                publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1)
+                swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1)
                 time.sleep(0.3)
                 got = monitor.summary().frames_received
-                sweep_log.append({"rate_hz": r, "sent": markers.n, "received": got})
-                progress(f"  sweep {r:g} Hz: sent {markers.n}, received {got}")
-                if markers.n - got:
+                sweep_log.append({"rate_hz": r, "sent": swept, "received": got})
+                progress(f"  sweep {r:g} Hz: sent {swept}, received {got}")
+                if swept - got:
                     break
                 max_rate, r = r, r * 2
             monitor.close()
@@ -168,6 +175,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         raise RuntimeError(f"the bridge exited with {bridge.returncode}: {err[-2000:]}")
     report = {
         "frames_sent": sent,
+        "marker_frames_seen": seen,
         "frames_received": main.frames_received,
         "dropped": sent - main.frames_received,
         **{k: v for k, v in asdict(main).items() if k not in ("frames_received",)},

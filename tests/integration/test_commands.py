@@ -98,6 +98,7 @@ def test_bench_reports_the_documented_keys(tmp_path):
         assert key in report, key
     assert report["frames_sent"] >= 150  # 240 due; a loaded machine restarts the schedule
     assert report["dropped"] == report["frames_sent"] - report["frames_received"]
+    assert report["dropped"] >= 0 and report["marker_frames_seen"] <= report["frames_sent"]
     assert report["frame_label_accuracy"] > 0.85  # the acceptance number is the bench's
     assert 0 < report["e2e_ms_p50"] <= report["e2e_ms_p99"]
 
