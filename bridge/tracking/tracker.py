@@ -89,6 +89,11 @@ class TrackerConfig:
     label's place, takes that label without the CNN (gate 0: always ask the CNN). Demo
     replay with occlusion bursts, 2,400 two-hand frames: 85 frames called the CNN with a
     10 mm gate, 73 with 15 or 20 mm, and none of the re-acquired labelings was wrong.
+    drop_worst: when every labeling fails the check, the cheapest one is tried again with its
+    worst-fitting point unlabeled, one point at a time up to this many (a ghost the CNN took
+    for a hidden marker), before the frame counts as implausible (demo replay with bursts and
+    the publisher's 2 ghosts a frame, 2400 frames: 66.2 -> 68.4 % right; 4: 67.7 %; no change
+    without ghosts).
     """
 
     gate_mm: float = 35.0
@@ -108,6 +113,7 @@ class TrackerConfig:
     repair_markers: int = 0
     reacquire_gate_mm: float = 15.0
     reacquire_ratio: float = 1.5
+    drop_worst: int = 2
 
     def __post_init__(self) -> None:
         for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
@@ -121,6 +127,9 @@ class TrackerConfig:
         for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2", "reacquire_gate_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not isinstance(self.drop_worst, int) or not 0 <= self.drop_worst <= 4:
+            raise TrackerConfigError(
+                f"drop_worst must be an integer in [0, 4], got {self.drop_worst!r}")
         for name in ("min_tracked", "shape_min_frames", "shape_horizon", "ghost_recheck_frames",
                      "min_points"):
             value = getattr(self, name)
@@ -363,11 +372,38 @@ class HandTracker:
             return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
                                "too_few_markers", "tracking", 0, calls, None)
         _, labels, method, payload = best
+        kept = self._without_worst(labels, pts, payload)
+        if kept is not None:
+            labels, payload = kept
+            return self._accept(pts, t_ns, labels, "relabeled", method, int((labels >= 0).sum()),
+                                calls, payload)
         self.reset()
         return TrackResult(labels, self._markers(labels, pts), "implausible", method,
                            int((labels >= 0).sum()), calls, payload)
 
     # -- internals ----------------------------------------------------------------------------
+    def _without_worst(self, labels: np.ndarray, pts: np.ndarray, payload: Any
+                       ) -> tuple[np.ndarray, Any] | None:
+        """The cheapest rejected labeling with its worst-fitting points left unlabeled, one at
+        a time up to ``drop_worst`` (a ghost the CNN took for a marker), if that passes the
+        check; else None.
+        """
+        if self.marker_errors is None:
+            return None
+        for _ in range(self.config.drop_worst):
+            if payload is None:
+                return None
+            err = np.asarray(self.marker_errors(payload), dtype=float)
+            idx = np.flatnonzero(labels >= 0)
+            if len(idx) <= self.config.min_tracked or err.shape != (self.n_labels,):
+                return None
+            labels = labels.copy()
+            labels[idx[np.argmax(err[labels[idx]])]] = -1
+            ok, _, payload = self._check(labels, pts)
+            if ok:
+                return labels, payload
+        return None
+
     def _anchored(self, labels: np.ndarray) -> np.ndarray | None:
         """The labeling with only the anchor labels kept (-1 elsewhere), or None when none is
         there: what the relabel after a rejected tracked labeling keeps from tracking.

@@ -199,9 +199,37 @@ def test_the_relabel_after_a_rejected_tracked_labeling_keeps_the_anchors(truth_l
     assert tracker.is_tracking
 
 
+def test_a_ghost_every_labeling_takes_is_dropped_instead_of_an_implausible_frame(
+        truth_labeler, demo_frames):
+    frame = demo_frames["right"][0].copy()
+    frame[5] = np.nan  # marker 5 hidden; the CNN gives a ghost its label
+    ghost = np.array([[900.0, 900.0, 900.0]])
+
+    def with_ghost_as_5(labels, method):
+        out = labels.copy()
+        out[truth_labeler.truth < 0] = 5
+        return out
+
+    def check(markers):  # the IK cannot reach the ghost: marker 5 is 50 mm off
+        err = np.where(np.arange(19) == 5, 50.0, 1.0) * np.isfinite(markers[:, 0])
+        return not np.isfinite(markers[5, 0]), float(err.max()), err
+
+    truth_labeler.wrong = with_ghost_as_5
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=check,
+                          marker_errors=lambda err: err)
+    acc, results = run(tracker, truth_labeler, frame[None], np.random.default_rng(14),
+                       ghosts=[ghost])
+    assert acc == 1.0 and results[0].state == "relabeled"  # the ghost left unlabeled
+    no_drop = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(drop_worst=0),
+                          check=check, marker_errors=lambda err: err)
+    _, results = run(no_drop, truth_labeler, frame[None], np.random.default_rng(14),
+                     ghosts=[ghost])
+    assert results[0].state == "implausible"
+
+
 @pytest.mark.parametrize("kwargs", [
     {"gate_mm": 0.0}, {"min_tracked": 0}, {"shape_weight_mm2": -1.0},
-    {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5},
+    {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5}, {"drop_worst": 5},
 ])
 def test_bad_config_is_rejected_with_the_value(kwargs):
     with pytest.raises(TrackerConfigError, match=re.escape(repr(next(iter(kwargs.values()))))):
