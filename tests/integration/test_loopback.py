@@ -6,6 +6,7 @@ tests check the plumbing, the tracking and the failure modes, not the CNN.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 
@@ -258,11 +259,14 @@ def _recording_process(svc, hold_frame, release):
     return seen
 
 
-def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
-        endpoint, reference_labeler, demo_frames):
+@contextlib.contextmanager
+def _bridge_holding_frame_1(endpoint, labeler, demo_frames):
+    """A bridge (no IK) that has published frame 0 of source "t" and is idle, whose frame 1
+    will be held until ``release`` is set; yields (service, seen, poses, publisher, release).
+    """
     release = threading.Event()
     settings = BridgeSettings(sides=("left", "right"), ik=False, queue_size=16)
-    with BridgeService(settings, loopback_config(listen=[endpoint]), reference_labeler.label,
+    with BridgeService(settings, loopback_config(listen=[endpoint]), labeler.label,
                        warm_up=False) as svc, \
             zenoh.open(loopback_config(connect=[endpoint])) as session:
         seen = _recording_process(svc, 1, release)
@@ -271,6 +275,13 @@ def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
         send(pub, demo_frames, [0])  # a new source: its publisher is declared by the worker
         assert wait_until(lambda: svc.counters.published == 1)
         time.sleep(0.1)
+        yield svc, seen, poses, pub, release
+
+
+def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
+        endpoint, reference_labeler, demo_frames):
+    with _bridge_holding_frame_1(endpoint, reference_labeler, demo_frames) as (
+            svc, seen, poses, pub, release):
         send(pub, demo_frames, range(1, 13))  # frame 1 holds the bridge: a backlog builds
         time.sleep(0.2)
         release.set()
@@ -289,17 +300,8 @@ def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
 
 def test_close_waits_for_a_frame_in_work_in_the_callback(endpoint, reference_labeler,
                                                          demo_frames):
-    release = threading.Event()
-    settings = BridgeSettings(sides=("left", "right"), ik=False)
-    with BridgeService(settings, loopback_config(listen=[endpoint]), reference_labeler.label,
-                       warm_up=False) as svc, \
-            zenoh.open(loopback_config(connect=[endpoint])) as session:
-        seen = _recording_process(svc, 1, release)
-        poses = Poses(session)
-        pub = markers_pub(session)
-        send(pub, demo_frames, [0])
-        assert wait_until(lambda: svc.counters.published == 1)
-        time.sleep(0.1)
+    with _bridge_holding_frame_1(endpoint, reference_labeler, demo_frames) as (
+            svc, seen, poses, pub, release):
         send(pub, demo_frames, [1])
         assert wait_until(lambda: seen["running"] == 1)  # frame 1 is held in the callback
         threading.Timer(0.3, release.set).start()
