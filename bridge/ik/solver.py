@@ -207,9 +207,9 @@ class IKSolver:
         self._q_rest = model.configuration(np.eye(3), np.zeros(3), np.zeros(21))
         self._q: np.ndarray | None = None
         self._plans: dict[bytes, _Plan] = {}
-        self._kernel = self._kernel_or_none()
         self._marker_frames = self._frame_ids.tolist()
         self._xr_frames = list(self._xr_ids)
+        self._kernel = self._kernel_or_none()
         self._fallback = self._pose(self._q_rest, 0.0, np.zeros(self._n_markers),
                                     np.zeros(self._n_markers, bool), 0, False, "")
 
@@ -247,7 +247,7 @@ class IKSolver:
             placements=[p.homogeneous for p in m.jointPlacements[1:]],
             frame_parents=[int(f.parentJoint) for f in m.frames],
             frame_placements=[f.placement.homogeneous for f in m.frames],
-            marker_frames=self._frame_ids.tolist(), support=self._support,
+            marker_frames=self._marker_frames, support=self._support,
             lower=self._lower, upper=self._upper, abduction_v=self._abd_v.tolist(),
             flexion_v=self._flex_v.tolist(), abduction_limit=self._abd_limit)
         q = self._q_rest.copy()
