@@ -169,7 +169,8 @@ class DlsKernel {
       }
       q = q_next;
       ++it;
-      if ((jm * dq).cwiseAbs().maxCoeff() < tolerance) max_it = it;  // converged: one more pass
+      const VectorXd moved = jm * dq;  // NaN never converges, as in Python (NaN < tol is false)
+      if (moved.allFinite() && moved.cwiseAbs().maxCoeff() < tolerance) max_it = it;
     }
   }
 

@@ -96,6 +96,9 @@ def test_the_kernel_refuses_inputs_of_the_wrong_shape(default_model):
         kernel.iterate(q, **{**ok, "obs": np.zeros((0, 3)), "visible": []})
     with pytest.raises(ValueError, match="max_it"):
         kernel.iterate(q, **{**ok, "max_it": -1})
+    # a step that is not finite never counts as converged (as in the Python loop): all passes
+    _, _, it = kernel.iterate(q, **{**ok, "obs": np.full((2, 3), np.nan)})
+    assert it == ok["max_it"]
 
 
 @needs_kernel
