@@ -5,7 +5,9 @@ through a bridge (``handbridge serve`` as a child process) on a free 127.0.0.1 p
 shipped models and each hand's IK calibration, and shows a terminal view
 twice a second: rate, end-to-end and bridge latency, labeling accuracy against the replayed
 ground truth, and each hand's state. ``--seconds N`` ends it after N seconds with a summary
-(default 20; 0 runs until Ctrl-C). Nothing else needs to run, nothing leaves the machine.
+(default 20; 0 runs until Ctrl-C). ``--view`` adds a live 3D view of the poses in a window
+and ``--view-png FILE`` draws the last pose frame into a PNG at the end (``bridge.viewer``,
+matplotlib: the ``plots`` extra). Nothing else needs to run, nothing leaves the machine.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from typing import IO
 
 import zenoh
@@ -27,6 +30,7 @@ from .evaluation.monitor import MonitorSummary, PoseMonitor
 from .evaluation.pipeline_bench import query_counters, wait_for_bridge
 from .publisher import run_publisher
 from .sources import ReplayConfig, ReplaySource
+from .wire.convert import PoseFrame
 from .zenoh_config import free_tcp_port, loopback_config
 
 SOURCE_ID = "demo"
@@ -69,8 +73,10 @@ def _stop_bridge(proc: subprocess.Popen) -> None:
 
 
 def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
-             out: IO[str] = sys.stdout) -> MonitorSummary:
-    """Run the demo for `seconds` (0: until Ctrl-C); returns the final summary.
+             out: IO[str] = sys.stdout, view: bool = False,
+             view_png: str | None = None) -> MonitorSummary:
+    """Run the demo for `seconds` (0: until Ctrl-C); returns the final summary. view: a live
+    3D window of the poses; view_png: the last pose frame drawn into this PNG file.
 
     The bridge runs as a child process (``handbridge serve``), so that its timing is not
     shared with the publisher and the scoring view, which run here.
@@ -90,22 +96,29 @@ def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
                     log.seek(0)
                     last = (log.read().strip().splitlines() or [""])[-1]
                     raise HandbridgeError(f"{exc}: {last}") from None
-                summary, elapsed, counters = _show(session, source, rate, seconds, stop, out,
-                                                   interactive, endpoint)
+                summary, elapsed, counters, last = _show(session, source, rate, seconds, stop,
+                                                         out, interactive, endpoint, view)
         finally:
             stop.set()
             _stop_bridge(bridge)
     if interactive:
         print(file=out)
     print(_summary_text(summary, elapsed, counters), file=out, flush=True)
+    if view_png and last is not None:
+        from .viewer import save_png
+
+        print(f"  last pose frame  {save_png(last, view_png)}", file=out, flush=True)
     return summary
 
 
 def _show(session: zenoh.Session, source: ReplaySource, rate: float, seconds: float,
-          stop: threading.Event, out: IO[str], interactive: bool, endpoint: str
-          ) -> tuple[MonitorSummary, float, dict]:
-    """Publish and show until the time is up (or Ctrl-C); the summary and the bridge counters."""
+          stop: threading.Event, out: IO[str], interactive: bool, endpoint: str,
+          view: bool = False) -> tuple[MonitorSummary, float, dict, PoseFrame | None]:
+    """Publish and show until the time is up (or Ctrl-C); the summary, the bridge counters and
+    the last pose frame.
+    """
     monitor = PoseMonitor(session, SOURCE_ID)
+    wait = _window(monitor) if view else time.sleep
     pub = threading.Thread(
         target=run_publisher, name="demo-publisher", args=(session, source, SOURCE_ID, rate),
         kwargs={"truth": True, "stop": stop, "wait_for_subscriber_s": 5.0}, daemon=True,
@@ -117,7 +130,7 @@ def _show(session: zenoh.Session, source: ReplaySource, rate: float, seconds: fl
     t0 = time.monotonic()
     try:
         while not seconds or time.monotonic() - t0 < seconds:
-            time.sleep(0.5)
+            wait(0.5)
             line = _line(monitor.summary(), time.monotonic() - t0, _hands(monitor))
             print(("\r" + line + "\x1b[K") if interactive else line,
                   end="" if interactive else "\n", file=out, flush=True)
@@ -126,9 +139,30 @@ def _show(session: zenoh.Session, source: ReplaySource, rate: float, seconds: fl
     stop.set()
     pub.join(timeout=5.0)
     time.sleep(0.2)
-    summary, elapsed = monitor.summary(), time.monotonic() - t0
+    summary, elapsed, last = monitor.summary(), time.monotonic() - t0, monitor.last
     monitor.close()
-    return summary, elapsed, query_counters(session, BRIDGE_ID)
+    return summary, elapsed, query_counters(session, BRIDGE_ID), last
+
+
+def _window(monitor: PoseMonitor) -> Callable[[float], None]:
+    """A live 3D window of the monitor's latest poses; returns the wait that keeps it drawn
+    (about 10 redraws a second) in place of ``time.sleep``.
+    """
+    import matplotlib.pyplot as plt
+
+    from .viewer import HandView
+
+    plt.ion()
+    view = HandView()
+
+    def wait(seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if monitor.last is not None:
+                view.draw(monitor.last)
+            plt.pause(0.1)
+
+    return wait
 
 
 def _summary_text(s: MonitorSummary, elapsed: float, counters: dict) -> str:
@@ -156,12 +190,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after N seconds with a summary (0: until Ctrl-C)")
     parser.add_argument("--rate", type=float, default=120.0, metavar="HZ", help="replay rate")
     parser.add_argument("--models", metavar="DIR", help="models folder (default: ./models)")
+    parser.add_argument("--view", action="store_true",
+                        help="a live 3D view of the poses in a window (matplotlib)")
+    parser.add_argument("--view-png", metavar="FILE",
+                        help="draw the last pose frame into this PNG at the end (matplotlib)")
 
 
 def run(args: argparse.Namespace) -> int:
     """``handbridge demo``."""
+    if args.view or args.view_png:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            print("handbridge demo: --view and --view-png need matplotlib "
+                  "(pip install 'handbridge[plots]')", file=sys.stderr)
+            return 2
     try:
-        run_demo(args.seconds, args.rate, args.models)
+        run_demo(args.seconds, args.rate, args.models, view=args.view, view_png=args.view_png)
     except HandbridgeError as exc:
         print(f"handbridge demo: {exc}", file=sys.stderr)
         return 2

@@ -74,9 +74,10 @@ def test_serve_rejects_bad_settings_before_loading_anything(tmp_path):
 
 @needs_models
 @pytest.mark.slow
-def test_demo_runs_from_the_shipped_files_and_prints_a_summary():
-    proc = subprocess.run(cli("demo", "--seconds", "5"), capture_output=True, text=True,
-                          timeout=120)
+def test_demo_runs_from_the_shipped_files_and_prints_a_summary(tmp_path):
+    png = tmp_path / "last.png"
+    proc = subprocess.run(cli("demo", "--seconds", "5", "--view-png", str(png)),
+                          capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
     assert "summary" in out and "labels right" in out and "end to end" in out
@@ -84,6 +85,7 @@ def test_demo_runs_from_the_shipped_files_and_prints_a_summary():
     assert "-" not in line.split()[2:3], out
     right, scored = (int(x) for x in line.split()[2:5:2])
     assert scored > 100 and right / scored > 0.9
+    assert png.read_bytes()[:4] == b"\x89PNG" and f"last pose frame  {png}" in out
 
 
 @needs_models
