@@ -159,6 +159,14 @@ class Pipeline:
                 busy += getattr(ik, "busy_ns", 0)
         return solves, busy
 
+    def ik_backends(self) -> set[str]:
+        """Where the built hands' IK iterations run ("compiled", "python"): empty before any
+        hand is built (no warm-up, no frame yet) or without IK.
+        """
+        hands = list(self._sources.values()) + ([self._spare] if self._spare else [])
+        return {ik.solver.backend for h in hands for ik in h.iks.values()
+                if hasattr(getattr(ik, "solver", None), "backend")}
+
     def reset(self, source_id: str) -> None:
         """Forget one source's tracks (its publisher restarted)."""
         if source_id in self._sources:

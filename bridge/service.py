@@ -316,9 +316,14 @@ class BridgeService:
         return out
 
     def ik_backend(self) -> str:
-        """Where the IK iterations run: "compiled" (bridge.ik._dls_kernel), "python" or "off"."""
+        """Where the IK iterations run: "compiled" (bridge.ik._dls_kernel), "python" or "off";
+        read off the built solvers (before any is built: whether the kernel is there).
+        """
         if not self.settings.ik:
             return "off"
+        built = self.pipeline.ik_backends()
+        if built:
+            return ", ".join(sorted(built))
         from .ik.solver import compiled_backend_available
 
         return "compiled" if compiled_backend_available() else "python"

@@ -79,13 +79,6 @@ def bench(model, frames: np.ndarray, cold_every: int = 5,
     }
 
 
-def backend_used(backend: str) -> str:
-    """The backend an IKSolver with this setting uses: compiled or python."""
-    from .solver import compiled_backend_available
-
-    return "compiled" if backend != "python" and compiled_backend_available() else "python"
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its numbers."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -96,9 +89,12 @@ def main(argv: list[str] | None = None) -> int:
                         help="where the iterations run (default: compiled when built)")
     args = parser.parse_args(argv)
     model, frames = _frames(args)
+    from .solver import IKConfig, IKSolver
+
     res = bench(model, frames, backend=args.backend)
+    used = IKSolver(model, IKConfig(backend=args.backend)).backend  # the solver's own choice
     print(f"frames: {len(frames)} ({'recording ' + args.data if args.data else 'synthetic'}), "
-          f"backend {backend_used(args.backend)}")
+          f"backend {used}")
     for k, v in res.items():
         print(f"{k}: {v:.1f}")
     return 0
