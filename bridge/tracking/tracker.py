@@ -6,11 +6,11 @@ gate (mm). A short local search then swaps pairs of matched labels where the pre
 is ambiguous and the hand's learnt shape (running mean and spread of the distances between
 markers, mm) says the swapped labeling fits better. Points left unmatched (markers that
 reappear or are new) go to the labeler with the carried labels as ``known``; a hand with too
-few carried labels, a long time gap, or a labeling that fails the plausibility check is
-labeled from scratch, first with the configured method and then with the retry method
-("multi"). A from-scratch labeling identical to the rejected tracked one is accepted: two
-independent labelings agreeing outvote the check. Positions are millimetres in the tracker's
-right-handed frame; times nanoseconds.
+few carried labels, a long time gap, most labels far from every point (it jumped), or a
+labeling that fails the plausibility check is labeled from scratch, first with the
+configured method and then with the retry method ("multi"). A from-scratch labeling identical
+to the rejected tracked one is accepted: two independent labelings agreeing outvote the
+check. Positions are millimetres in the tracker's right-handed frame; times nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -94,6 +94,12 @@ class TrackerConfig:
     for a hidden marker), before the frame counts as implausible (demo replay with bursts and
     the publisher's 2 ghosts a frame, 2400 frames: 66.2 -> 68.4 % right; 4: 67.7 %; no change
     without ghosts).
+    jump_mm: when most carried labels are farther than this from every point, the hand
+    moved unseen (a replay's loop, a glove back in the volume) and counts as lost: a full
+    relabel, instead of a partial one from the few labels the gate still carries, whose
+    velocities then throw the next frame off too (demo replay with bursts, 2400 frames: the
+    CNN on 2.04 -> 1.79 % of two-hand frames, 2.00 -> 1.71 % of one-hand frames, the same
+    frames right).
     """
 
     gate_mm: float = 35.0
@@ -114,9 +120,10 @@ class TrackerConfig:
     reacquire_gate_mm: float = 15.0
     reacquire_ratio: float = 1.5
     drop_worst: int = 2
+    jump_mm: float = 18.0
 
     def __post_init__(self) -> None:
-        for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
+        for name in ("gate_mm", "max_gap_s", "ghost_gate_mm", "jump_mm"):
             if not getattr(self, name) > 0:
                 raise TrackerConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not isinstance(self.repair_markers, int) or not 0 <= self.repair_markers <= 4:
@@ -305,6 +312,9 @@ class HandTracker:
         labels: np.ndarray | None = None
         gap = self._t_ns is None or abs(t_ns - self._t_ns) * 1e-9 > cfg.max_gap_s
         tracking = not gap and self.is_tracking
+        if tracking and self._jumped(pts, t_ns):
+            self.reset()
+            tracking = False
         if n < cfg.min_points and not tracking:
             self.reset()
             return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
@@ -403,6 +413,15 @@ class HandTracker:
             if ok:
                 return labels, payload
         return None
+
+    def _jumped(self, pts: np.ndarray, t_ns: int) -> bool:
+        """Whether most carried labels are farther than ``jump_mm`` from the nearest point
+        to their predicted places: the hand moved unseen (a replay's loop, a glove that left
+        the volume and came back), and tracking would carry labels to the wrong points.
+        """
+        pred = self.predict(t_ns)[self.tracked]
+        nearest = _sq_dist(pred, pts).min(axis=1)
+        return 2 * int((nearest > self.config.jump_mm**2).sum()) > len(nearest)
 
     def _anchored(self, labels: np.ndarray) -> np.ndarray | None:
         """The labeling with only the anchor labels kept (-1 elsewhere), or None when none is
