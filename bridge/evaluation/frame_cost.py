@@ -3,7 +3,7 @@
 ::
 
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
-                                           [--ghosts G]
+                                           [--ghosts G] [--data DIR ... --calibration FILE]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
 shipped models and each hand's shipped IK calibration, the way the service's worker does
@@ -12,17 +12,27 @@ IK part, and the rest, best and median, for frames where every hand was tracked 
 with a CNN call, and the share of frames labeled fully right (``monitor.frame_correct``, as
 the bench scores them). Times in ms from ``time.perf_counter_ns``. Deterministic but for the
 times: the same frames, bursts and labels on every run.
+
+``--data`` replays other recordings instead, once each: every pair of files in the folders
+whose names differ only in "left" / "right" (one hand: the right files) through a fresh
+Pipeline, both hands with the ``--calibration`` file (default: the population's). The
+accuracy check of tracker changes: ``--data ../shared/data/han2018/User4/capture2
+--calibration bridge/data/han2018_user4_ik_calibration.json --occlusion-bursts`` (35
+two-hand sequences, 12,814 frames, none of them the demo's first 300).
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..demo_data import demo_calibrations, demo_recordings
 from ..pipeline import Pipeline, pinocchio_ik_factory
+from ..recordings import find_recordings, side_from_name
 from ..settings import BridgeSettings
 from ..sources import ReplayConfig, ReplaySource
 from ..wire.convert import (
@@ -34,22 +44,66 @@ from ..wire.convert import (
 from .monitor import frame_correct
 
 
+def _sides(hands: int) -> tuple[str, ...]:
+    return ("left", "right") if hands == 2 else ("right",)
+
+
 def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
-    whether every marker was labeled right.
+    whether every marker was labeled right: the demo recording, looped to `frames` frames.
     """
     from ..labeling import Labeler
 
-    sides = ("left", "right") if hands == 2 else ("right",)
-    settings = BridgeSettings(sides=sides, **{
-        f"calibration_{s}": str(p) for s, p in demo_calibrations(sides).items()})
-    pipe = Pipeline(settings, Labeler.from_models().label, pinocchio_ik_factory(settings))
+    sides = _sides(hands)
+    calibrations = {s: str(p) for s, p in demo_calibrations(sides).items()}
     source = ReplaySource.from_paths(demo_recordings(sides),
                                      ReplayConfig(loop=True, occlusion_bursts=bursts,
-                                                              ghosts=ghosts))
+                                                  ghosts=ghosts))
+    return _replay(_pipeline(sides, calibrations, Labeler.from_models().label), source, frames)
+
+
+def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts: bool,
+                       ghosts: int = 0) -> dict[str, np.ndarray]:
+    """``measure`` over each group of recordings (one file per hand, sides from the names),
+    each replayed once through a fresh Pipeline, the results concatenated.
+    """
+    from ..labeling import Labeler
+
+    label = Labeler.from_models().label
+    parts = []
+    for paths in groups:
+        sides = tuple(side_from_name(p.name) or "right" for p in paths)
+        calibrations = {s: calibration for s in sides} if calibration else {}
+        source = ReplaySource.from_paths(paths, ReplayConfig(occlusion_bursts=bursts,
+                                                             ghosts=ghosts))
+        parts.append(_replay(_pipeline(sides, calibrations, label), source, None))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def hand_groups(folders: list[str | Path], hands: int) -> list[list[Path]]:
+    """The recordings in folders grouped as hands of one capture: [left, right] pairs of
+    names that differ only in the side (hands=2), or each right hand alone (hands=1).
+    """
+    by_take: dict[str, dict[str, Path]] = {}
+    for path in find_recordings(list(folders)):
+        side = side_from_name(path.name)
+        if side is not None:
+            by_take.setdefault(path.name.lower().replace(side, "*"), {})[side] = path
+    wanted = _sides(hands)
+    return [[take[s] for s in wanted] for _, take in sorted(by_take.items())
+            if all(s in take for s in wanted)]
+
+
+def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str], label_fn: Any) -> Pipeline:
+    settings = BridgeSettings(sides=sides, **{f"calibration_{s}": p
+                                              for s, p in calibrations.items()})
+    return Pipeline(settings, label_fn, pinocchio_ik_factory(settings))
+
+
+def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[str, np.ndarray]:
     total, ik_part, cnn, correct = [], [], [], []
     for k, frame in enumerate(source):
-        if k >= frames:
+        if frames is not None and k >= frames:
             break
         data = encode_marker_frame(frame.points_mm, "cost", frame.frame_number,
                                    frame.timestamp_ns)
@@ -75,8 +129,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--hands", type=int, choices=[1, 2], default=2)
     p.add_argument("--occlusion-bursts", action="store_true")
     p.add_argument("--ghosts", type=int, default=0, help="ghost points a frame (the publisher's)")
+    p.add_argument("--data", nargs="+", metavar="DIR",
+                   help="replay these folders' left/right recordings instead of the demo's")
+    p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
     args = p.parse_args(argv)
-    r = measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts)
+    if args.data:
+        groups = hand_groups(args.data, args.hands)
+        if not groups:
+            p.error(f"no {'left/right pairs' if args.hands == 2 else 'right hands'} in "
+                    f"{args.data}")
+        print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
+        r = measure_recordings(groups, args.calibration, args.occlusion_bursts, args.ghosts)
+    else:
+        r = measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts)
     skip = 10  # the first frames build caches
     for name, sel in (("tracking", ~r["cnn"]), ("with CNN", r["cnn"])):
         sel = sel.copy()

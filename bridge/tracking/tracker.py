@@ -75,7 +75,14 @@ class TrackerConfig:
     counts; shape_std_range_mm: spreads are clipped below by the first value and pairs more
     variable than the second are ignored; shape_horizon: frames of the running average.
     suspect_z2: a carried label whose distances to the other labels are off the learnt shape
-    by more than this mean squared z-score (z = deviation / spread) is released to the CNN.
+    by more than this mean squared z-score (z = deviation / spread) is doubted. With points
+    to relabel (markers that reappear), it goes to the CNN with them; alone, it stays and the
+    check judges it, and the relabel after a rejection keeps the labels tracking was sure of
+    and relabels the doubted ones with one CNN call instead of two (a partial relabel, then
+    the relabel after its rejection). User 4 capture2, 35 two-hand sequences with bursts,
+    12,814 frames (``frame_cost --data``): the CNN on 5.35 -> 3.39 % of frames, 98.32 %
+    right either way; demo replay, 2400 frames: a frame with a CNN call 3.36 -> 2.27 ms
+    median, 99.12 % right either way.
     ghost_gate_mm / ghost_recheck_frames: a point the CNN left unlabeled is not asked about
     again while it stays within the gate of where it was, for that many frames at most.
     min_points: a hand with fewer points that cannot be tracked is "too_few_markers" (the
@@ -321,10 +328,16 @@ class HandTracker:
                                "too_few_markers", "tracking", 0, 0, None)
         best: tuple[float, np.ndarray, str, Any] | None = None
         carried_try: tuple[np.ndarray, str, str, int, Any] | None = None
+        doubted = np.zeros(n, dtype=bool)  # points whose carried label the shape test doubted
         if tracking:
-            carried, ghost = self._carry(pts, t_ns)
+            carried, ghost, released = self._carry(pts, t_ns)
             if int((carried >= 0).sum()) >= cfg.min_tracked:
                 pending = (carried < 0) & ~ghost
+                if pending.any() and np.array_equal(pending, released >= 0):
+                    # only labels the shape test doubted: the check judges them, and the
+                    # relabel after a rejection relabels them (no partial relabel first)
+                    carried = np.where(pending, released, carried)
+                    doubted, pending = pending, np.zeros(n, dtype=bool)
                 if int((carried >= 0).sum()) == self.n_labels:
                     pending[:] = False  # every label carried: the rest are ghosts, no CNN
                 if pending.any() and self._model_mm is not None and cfg.reacquire_gate_mm > 0:
@@ -371,6 +384,14 @@ class HandTracker:
                     return self._accept(pts, t_ns, c_labels, c_state, c_method, c_relabeled,
                                         calls, c_payload)
                 ok, cost, payload = self._check(labels, pts)
+                if (carried_try is not None and doubted.any()
+                        and np.array_equal(labels[~doubted], carried_try[0][~doubted])):
+                    # it agrees with every label tracking was sure of and relabels the
+                    # doubted ones: what a partial relabel would have done, checked as well
+                    changed = int((labels[doubted] != carried_try[0][doubted]).sum())
+                    return self._accept(pts, t_ns, labels, "relabeled" if changed else "tracked",
+                                        res.method if changed else "tracking", changed, calls,
+                                        payload)
                 if ok:
                     relabeled = int((labels >= 0).sum())
                     return self._accept(pts, t_ns, labels, "relabeled", res.method, relabeled,
@@ -497,8 +518,10 @@ class HandTracker:
             return True, 0.0, None
         return self.check(self._markers(labels, pts))
 
-    def _carry(self, pts: np.ndarray, t_ns: int) -> tuple[np.ndarray, np.ndarray]:
-        """Labels carried by gated assignment, (N,) int -1 unmatched; and known ghosts (N,)."""
+    def _carry(self, pts: np.ndarray, t_ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Labels carried by gated assignment, (N,) int -1 unmatched; known ghosts (N,)
+        bool; and the labels the shape test released, (N,) int, -1 elsewhere.
+        """
         cfg = self.config
         rows = np.flatnonzero(self.tracked)
         pred = self.predict(t_ns)[rows]
@@ -508,6 +531,7 @@ class HandTracker:
         r, c = linear_sum_assignment(gated)
         keep = gated[r, c] < _BIG
         r, c = r[keep], c[keep]
+        released = np.full(len(pts), -1, dtype=np.int64)
         if len(r) >= 2:
             w_all, mu_all = self._shape_snapshot()
             labs = rows[r]
@@ -518,6 +542,7 @@ class HandTracker:
                     c, d = self._swap_search(w, mu, c, d, cost[r], gate2)
                 if cfg.suspect_z2 > 0:
                     sure = _shape_z2(w, mu, d) <= cfg.suspect_z2
+                    released[c[~sure]] = labs[~sure]
                     r, c = r[sure], c[sure]
         carried = np.full(len(pts), -1, dtype=np.int64)
         carried[c] = rows[r]
@@ -527,7 +552,7 @@ class HandTracker:
             if len(free):
                 near = _sq_dist(pts[free], self._ghosts).min(axis=1)
                 ghost[free[near <= cfg.ghost_gate_mm**2]] = True
-        return carried, ghost
+        return carried, ghost, released
 
     def _swap_search(
         self, w: np.ndarray, mu: np.ndarray, cols: np.ndarray, d: np.ndarray,

@@ -1,10 +1,10 @@
-"""frame_cost: measures tracking frames and their IK part on the shipped recording."""
+"""frame_cost: measures tracking frames and their IK part on the shipped or other recordings."""
 
 from __future__ import annotations
 
 import pytest
 
-from bridge.evaluation.frame_cost import measure
+from bridge.evaluation.frame_cost import hand_groups, measure, measure_recordings
 from bridge.labeling.model import DEFAULT_MODELS
 
 
@@ -21,3 +21,24 @@ def test_tracking_frames_dominate_and_ik_is_part_of_the_time():
 def test_the_score_is_the_same_on_every_run():
     a, b = measure(40, 2, bursts=True), measure(40, 2, bursts=True)
     assert (a["correct"] == b["correct"]).all() and (a["cnn"] == b["cnn"]).all()
+
+
+def test_recordings_are_grouped_by_take_with_the_sides_in_order():
+    from bridge.demo_data import demo_recordings
+
+    left, right = demo_recordings(("left", "right"))
+    assert hand_groups([left.parent], 2) == [[left, right]]
+    assert hand_groups([left.parent], 1) == [[right]]
+    assert hand_groups([left], 2) == []  # a left hand without its right
+
+
+@pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
+def test_other_recordings_are_replayed_once_each_through_a_fresh_pipeline():
+    from bridge.demo_data import demo_recordings
+
+    pair = list(demo_recordings(("left", "right")))
+    cal = str(pair[0].parent / "han2018_user4_ik_calibration.json")
+    r = measure_recordings([pair, pair], cal, bursts=False)
+    assert len(r["total"]) == 600  # 300 frames twice, no loop
+    assert r["cnn"][0] and r["cnn"][300]  # each replay starts with a fresh relabel
+    assert r["correct"].mean() > 0.95

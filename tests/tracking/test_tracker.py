@@ -112,6 +112,34 @@ def test_a_time_gap_is_a_full_relabel(truth_labeler, demo_frames):
     assert len(truth_labeler.calls) == n + 1 and truth_labeler.calls[-1][2] is None
 
 
+def test_a_label_only_the_shape_doubts_goes_to_the_check_not_to_the_cnn(truth_labeler,
+                                                                        demo_frames):
+    frames = demo_frames["right"][:30].copy()
+    frames[25, 15] += [12.0, 0.0, 0.0]  # PinkyTip off the learnt shape, still in the gate
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    acc, results = run(tracker, truth_labeler, frames, np.random.default_rng(22))
+    assert acc == 1.0
+    assert results[25].state == "tracked" and results[25].cnn_calls == 0
+
+
+def test_a_doubted_label_the_check_rejects_is_relabeled_with_the_sure_ones_kept(truth_labeler,
+                                                                                demo_frames):
+    frames = demo_frames["right"][:26].copy()
+    ghost = frames[25, 15] + [12.0, 0.0, 0.0]
+    frames[25, 15] = np.nan  # PinkyTip hidden; a ghost 12 mm from it takes its label
+    ghosts = [np.empty((0, 3))] * 25 + [ghost[None]]
+
+    def check(markers):  # the IK cannot put PinkyTip on the ghost
+        return not np.allclose(markers[15], ghost), 1.0, None
+
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=check, anchors=(16, 17, 18))
+    acc, results = run(tracker, truth_labeler, frames, np.random.default_rng(23), ghosts=ghosts)
+    assert acc == 1.0
+    assert results[25].state == "relabeled" and results[25].cnn_calls == 1
+    method, _, known = truth_labeler.calls[-1]
+    assert sorted(known[known >= 0].tolist()) == [16, 17, 18]  # one anchored relabel
+
+
 def test_a_hand_that_jumped_is_relabeled_from_scratch_and_then_tracked(truth_labeler,
                                                                         demo_frames):
     frames = demo_frames["right"]
