@@ -83,7 +83,11 @@ __all__ = ["FINGERS", "JOINTS", "JOINT_GROUPS", "JOINT_NAMES", "JointSpec", *sor
 
 
 def __getattr__(name: str) -> Any:
-    """Import the heavy modules (Pinocchio) only when their names are first used."""
+    """Import the heavy modules (Pinocchio) only when their names are first used (then
+    kept here: later uses are plain attribute reads, not an import call every frame).
+    """
     if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
