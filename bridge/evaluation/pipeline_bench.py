@@ -13,6 +13,12 @@ frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_h
 (han2018 User 4) with each hand's shipped IK calibration (``bridge.demo_data``); with other
 data the bridge calibrates each hand itself (``bridge.auto_calibration``).
 
+On a machine with two or more cores the bridge gets the last core to itself and the
+publisher and this process share the others (``cpu_split``), as in a deployment where the
+tracker and the game engine are other machines or other cores (``taskset -c 3 handbridge
+serve``): on the 2-core VM, three alternations of 240 Hz two-hand runs gave e2e p50 1.50-1.56
+against 1.67-1.74 ms unpinned, and p99 3.9-4.1 against 4.2-8.5 ms.
+
 JSON keys: ``frames_sent`` (marker frames the publisher put), ``marker_frames_seen`` (those
 this process received: fewer when the publisher's Zenoh dropped some towards it),
 ``frames_received`` (pose frames),
@@ -21,8 +27,9 @@ every visible marker of every hand is labeled right), ``e2e_ms_p50/p99`` (publis
 received), ``bridge_ms_p50_tracking`` / ``bridge_ms_p50_relabel`` (bridge time per frame, all
 hands, receive to publish, for frames where every hand was tracked / some hand was not),
 ``max_rate_hz_no_drops``, ``max_rate_hz_capacity`` (1000 / mean bridge ms per frame: the rate
-the worker could sustain if the machine gave it a core; an estimate, not a measurement), the
-bridge's counters and the machine.
+the worker could sustain if the machine gave it a core; an estimate, not a measurement),
+``cpu_affinity`` (the cores of the bridge and of the others; null: not pinned), the bridge's
+counters and the machine.
 """
 
 from __future__ import annotations
@@ -106,8 +113,27 @@ class _Markers:
         self._sub.undeclare()
 
 
+def cpu_split() -> tuple[set[int], set[int]] | None:
+    """(the bridge's cores, everyone else's): the last usable core for the bridge, the rest
+    for the others; None with fewer than two cores or no affinity support (macOS, Windows).
+    """
+    if not hasattr(os, "sched_setaffinity"):
+        return None
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) < 2:
+        return None
+    return {cores[-1]}, set(cores[:-1])
+
+
+def _pinned(cores: set[int] | None) -> Any:
+    """A subprocess preexec_fn that pins the child to cores (None: leave it be)."""
+    if cores is None:
+        return None
+    return lambda: os.sched_setaffinity(0, cores)
+
+
 def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float, bursts: bool,
-            seed: int = 0) -> int:
+            seed: int = 0, cores: set[int] | None = None) -> int:
     """Run ``handbridge publish`` to the end, connected to every endpoint; the frames it put
     (its last "sent N frames" line), or RuntimeError when it fails.
     """
@@ -116,7 +142,8 @@ def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float,
     cmd = _cli("publish", *connect, "--source-id", SOURCE_ID, "--rate", f"{rate:g}",
                "--truth", "--loop", "--frames", str(frames), "--seed", str(seed),
                *(["--occlusion-bursts"] if bursts else []), *map(str, data))
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60,
+                          preexec_fn=_pinned(cores))
     counts = re.findall(r"sent (\d+) frames", done.stdout)
     if done.returncode != 0 or not counts:
         raise RuntimeError(f"handbridge publish failed ({done.returncode}): {done.stderr[-2000:]}")
@@ -131,11 +158,17 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
     # peers do not forward to each other: the publisher connects to the bridge and to us
     mine = f"tcp/127.0.0.1:{free_tcp_port()}"
     cal = calibration_flags(calibrations) if calibrations else []
+    split = cpu_split()
+    bridge_cores, other_cores = split if split else (None, None)
     bridge = subprocess.Popen(
         _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
              *cal),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_pinned(bridge_cores),
     )
+    own_cores = os.sched_getaffinity(0) if split else None
+    if other_cores:
+        os.sched_setaffinity(0, other_cores)
     try:
         with zenoh.open(loopback_config(listen=[mine], connect=[endpoint])) as session:
             wait_for_bridge(session, BRIDGE_ID, 120.0, bridge)
@@ -143,7 +176,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             time.sleep(0.3)
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
-            sent = publish([endpoint, mine], data, rate, seconds, bursts)
+            sent = publish([endpoint, mine], data, rate, seconds, bursts, cores=other_cores)
             time.sleep(0.5)
             main = monitor.summary()
             seen = markers.n
@@ -154,7 +187,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             while sweep and max_rate and r <= MAX_SWEEP_HZ:
                 monitor.reset()
                 time.sleep(SWEEP_SECONDS / 4)  # a silence: the bridge takes it as a restart
-                swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1)
+                swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1,
+                                cores=other_cores)
                 time.sleep(0.3)
                 got = monitor.summary().frames_received
                 sweep_log.append({"rate_hz": r, "sent": swept, "received": got})
@@ -165,6 +199,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             monitor.close()
             markers.close()
     finally:
+        if own_cores:
+            os.sched_setaffinity(0, own_cores)
         bridge.send_signal(signal.SIGTERM)
         try:
             _, err = bridge.communicate(timeout=20)
@@ -183,6 +219,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "max_rate_hz_capacity": (1000.0 / main.bridge_ms_mean) if main.bridge_ms_mean > 0
         else float("nan"),
         "sweep": sweep_log,
+        "cpu_affinity": ({"bridge": sorted(bridge_cores), "publisher_and_subscriber":
+                          sorted(other_cores)} if split else None),
         "rate_hz": rate,
         "hands": hands,
         "seconds": seconds,

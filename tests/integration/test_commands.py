@@ -7,6 +7,7 @@ the models are exported); CI has them.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -16,7 +17,7 @@ import pytest
 import zenoh
 
 from bridge.demo_data import demo_calibrations
-from bridge.evaluation.pipeline_bench import default_data, run_bench, wait_for_bridge
+from bridge.evaluation.pipeline_bench import cpu_split, default_data, run_bench, wait_for_bridge
 from bridge.labeling.model import DEFAULT_MODELS
 from bridge.zenoh_config import loopback_config
 
@@ -91,6 +92,7 @@ def test_demo_runs_from_the_shipped_files_and_prints_a_summary(tmp_path):
 @needs_models
 @pytest.mark.slow
 def test_bench_reports_the_documented_keys(tmp_path):
+    mine = os.sched_getaffinity(0)
     report = run_bench(default_data(2), rate=120.0, hands=2, seconds=2.0, bursts=True,
                        sweep=False, progress=lambda *_: None,
                        calibrations=demo_calibrations(("left", "right")))
@@ -103,6 +105,18 @@ def test_bench_reports_the_documented_keys(tmp_path):
     assert report["dropped"] >= 0 and report["marker_frames_seen"] <= report["frames_sent"]
     assert report["frame_label_accuracy"] > 0.85  # the acceptance number is the bench's
     assert 0 < report["e2e_ms_p50"] <= report["e2e_ms_p99"]
+    split = cpu_split()
+    if split is not None:  # the bridge had a core to itself; this process got its own back
+        assert report["cpu_affinity"] == {"bridge": sorted(split[0]),
+                                          "publisher_and_subscriber": sorted(split[1])}
+    assert os.sched_getaffinity(0) == mine
+
+
+def test_the_bridge_gets_the_last_core_and_the_others_the_rest(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 2, 3})
+    assert cpu_split() == ({3}, {0, 2})
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {5})
+    assert cpu_split() is None  # one core: nothing to split
 
 
 def test_bench_takes_exactly_the_documented_flags():
