@@ -15,10 +15,11 @@ times: the same frames, bursts and labels on every run.
 
 ``--data`` replays other recordings instead, once each: every pair of files in the folders
 whose names differ only in "left" / "right" (one hand: the right files) through a fresh
-Pipeline, both hands with the ``--calibration`` file (default: the population's). The
-accuracy check of tracker changes: ``--data ../shared/data/han2018/User4/capture2
+Pipeline, both hands with the ``--calibration`` file (default: none, so each hand starts on
+the population's and calibrates itself as the service does, ``bridge.auto_calibration``).
+The accuracy check of tracker changes: ``--data ../shared/data/han2018/User4/capture2
 --calibration bridge/data/han2018_user4_ik_calibration.json --occlusion-bursts`` (35
-two-hand sequences, 12,814 frames, none of them the demo's first 300).
+two-hand sequences, 12,814 frames; the demo is the first 300 of sequence 8).
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -35,6 +35,7 @@ from ..pipeline import Pipeline, pinocchio_ik_factory
 from ..recordings import find_recordings, side_from_name
 from ..settings import BridgeSettings
 from ..sources import ReplayConfig, ReplaySource
+from ..tracking.tracker import LabelFn
 from ..wire.convert import (
     MarkerTruthOut,
     decode_marker_frame,
@@ -69,6 +70,9 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
     """
     from ..labeling import Labeler
 
+    if not groups:
+        raise ValueError("no recordings to replay")
+
     label = Labeler.from_models().label
     parts = []
     for paths in groups:
@@ -84,23 +88,27 @@ def hand_groups(folders: list[str | Path], hands: int) -> list[list[Path]]:
     """The recordings in folders grouped as hands of one capture: [left, right] pairs of
     names that differ only in the side (hands=2), or each right hand alone (hands=1).
     """
-    by_take: dict[str, dict[str, Path]] = {}
+    by_take: dict[Path, dict[str, Path]] = {}
     for path in find_recordings(list(folders)):
         side = side_from_name(path.name)
         if side is not None:
-            by_take.setdefault(path.name.lower().replace(side, "*"), {})[side] = path
+            take = path.with_name(path.name.lower().replace(side, "*"))
+            by_take.setdefault(take, {})[side] = path
     wanted = _sides(hands)
     return [[take[s] for s in wanted] for _, take in sorted(by_take.items())
             if all(s in take for s in wanted)]
 
 
-def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str], label_fn: Any) -> Pipeline:
+def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str],
+              label_fn: LabelFn) -> Pipeline:
+    """The service's Pipeline for these hands (calibration files by side; others none)."""
     settings = BridgeSettings(sides=sides, **{f"calibration_{s}": p
                                               for s, p in calibrations.items()})
     return Pipeline(settings, label_fn, pinocchio_ik_factory(settings))
 
 
 def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[str, np.ndarray]:
+    """Run the source's frames (the first `frames`; None: all) through pipe, as ``measure``."""
     total, ik_part, cnn, correct = [], [], [], []
     for k, frame in enumerate(source):
         if frames is not None and k >= frames:
@@ -125,7 +133,8 @@ def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[st
 def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--frames", type=int, default=1200)
+    p.add_argument("--frames", type=int, default=1200,
+                   help="demo frames to replay (looped; with --data every frame, once)")
     p.add_argument("--hands", type=int, choices=[1, 2], default=2)
     p.add_argument("--occlusion-bursts", action="store_true")
     p.add_argument("--ghosts", type=int, default=0, help="ghost points a frame (the publisher's)")
@@ -133,6 +142,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="replay these folders' left/right recordings instead of the demo's")
     p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
     args = p.parse_args(argv)
+    if args.calibration and not args.data:
+        p.error("--calibration goes with --data (the demo uses its own calibrations)")
     if args.data:
         groups = hand_groups(args.data, args.hands)
         if not groups:

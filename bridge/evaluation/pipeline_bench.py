@@ -13,11 +13,12 @@ frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_h
 (han2018 User 4) with each hand's shipped IK calibration (``bridge.demo_data``); with other
 data the bridge calibrates each hand itself (``bridge.auto_calibration``).
 
-On a machine with two or more cores the bridge gets the last core to itself and the
-publisher and this process share the others (``cpu_split``), as in a deployment where the
-tracker and the game engine are other machines or other cores (``taskset -c 3 handbridge
-serve``): on the 2-core VM, three alternations of 240 Hz two-hand runs gave e2e p50 1.50-1.56
-against 1.67-1.74 ms unpinned, and p99 3.9-4.1 against 4.2-8.5 ms.
+On Linux with two or more cores the bridge gets the last core to itself and the publisher
+and this process (its main thread and the Zenoh threads it starts) share the others
+(``cpu_split``), as in a deployment where the tracker and the game engine are other machines
+or other cores (``taskset -c 3 handbridge serve``): on the 2-core VM, three alternations of
+240 Hz two-hand runs gave e2e p50 1.50-1.56 against 1.67-1.74 ms unpinned, and p99 3.9-4.1
+against 4.2-8.5 ms.
 
 JSON keys: ``frames_sent`` (marker frames the publisher put), ``marker_frames_seen`` (those
 this process received: fewer when the publisher's Zenoh dropped some towards it),
@@ -125,15 +126,25 @@ def cpu_split() -> tuple[set[int], set[int]] | None:
     return {cores[-1]}, set(cores[:-1])
 
 
-def _pinned(cores: set[int] | None) -> Any:
-    """A subprocess preexec_fn that pins the child to cores (None: leave it be)."""
+def _pin_this_thread(cores: set[int] | None) -> bool:
+    """Run the calling thread on cores (None: leave it), best effort; whether it did.
+
+    On Linux the mask is the thread's: the processes it starts inherit it, and so do the
+    threads it starts (Zenoh's, when the session opens after), but not the threads already
+    running.
+    """
     if cores is None:
-        return None
-    return lambda: os.sched_setaffinity(0, cores)
+        return False
+    try:
+        os.sched_setaffinity(0, cores)
+    except OSError as exc:  # a cpuset changed under us: measure unpinned
+        print(f"bench: cannot pin to cores {sorted(cores)}: {exc}", file=sys.stderr)
+        return False
+    return True
 
 
 def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float, bursts: bool,
-            seed: int = 0, cores: set[int] | None = None) -> int:
+            seed: int = 0) -> int:
     """Run ``handbridge publish`` to the end, connected to every endpoint; the frames it put
     (its last "sent N frames" line), or RuntimeError when it fails.
     """
@@ -142,8 +153,7 @@ def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float,
     cmd = _cli("publish", *connect, "--source-id", SOURCE_ID, "--rate", f"{rate:g}",
                "--truth", "--loop", "--frames", str(frames), "--seed", str(seed),
                *(["--occlusion-bursts"] if bursts else []), *map(str, data))
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60,
-                          preexec_fn=_pinned(cores))
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60)
     counts = re.findall(r"sent (\d+) frames", done.stdout)
     if done.returncode != 0 or not counts:
         raise RuntimeError(f"handbridge publish failed ({done.returncode}): {done.stderr[-2000:]}")
@@ -159,16 +169,20 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
     mine = f"tcp/127.0.0.1:{free_tcp_port()}"
     cal = calibration_flags(calibrations) if calibrations else []
     split = cpu_split()
-    bridge_cores, other_cores = split if split else (None, None)
-    bridge = subprocess.Popen(
-        _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
-             *cal),
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        preexec_fn=_pinned(bridge_cores),
-    )
     own_cores = os.sched_getaffinity(0) if split else None
-    if other_cores:
-        os.sched_setaffinity(0, other_cores)
+    # the bridge inherits this thread's cores; then this thread, its Zenoh session and the
+    # publishers it starts move to the others
+    pinned = _pin_this_thread(split[0] if split else None)
+    try:
+        bridge = subprocess.Popen(
+            _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
+                 *cal),
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        )
+    except BaseException:
+        _pin_this_thread(own_cores)
+        raise
+    pinned = _pin_this_thread(split[1] if split else None) and pinned
     try:
         with zenoh.open(loopback_config(listen=[mine], connect=[endpoint])) as session:
             wait_for_bridge(session, BRIDGE_ID, 120.0, bridge)
@@ -176,7 +190,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             time.sleep(0.3)
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
-            sent = publish([endpoint, mine], data, rate, seconds, bursts, cores=other_cores)
+            sent = publish([endpoint, mine], data, rate, seconds, bursts)
             time.sleep(0.5)
             main = monitor.summary()
             seen = markers.n
@@ -187,8 +201,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             while sweep and max_rate and r <= MAX_SWEEP_HZ:
                 monitor.reset()
                 time.sleep(SWEEP_SECONDS / 4)  # a silence: the bridge takes it as a restart
-                swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1,
-                                cores=other_cores)
+                swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1)
                 time.sleep(0.3)
                 got = monitor.summary().frames_received
                 sweep_log.append({"rate_hz": r, "sent": swept, "received": got})
@@ -199,8 +212,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             monitor.close()
             markers.close()
     finally:
-        if own_cores:
-            os.sched_setaffinity(0, own_cores)
+        _pin_this_thread(own_cores)
         bridge.send_signal(signal.SIGTERM)
         try:
             _, err = bridge.communicate(timeout=20)
@@ -219,8 +231,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "max_rate_hz_capacity": (1000.0 / main.bridge_ms_mean) if main.bridge_ms_mean > 0
         else float("nan"),
         "sweep": sweep_log,
-        "cpu_affinity": ({"bridge": sorted(bridge_cores), "publisher_and_subscriber":
-                          sorted(other_cores)} if split else None),
+        "cpu_affinity": ({"bridge": sorted(split[0]), "publisher_and_subscriber":
+                          sorted(split[1])} if split and pinned else None),
         "rate_hz": rate,
         "hands": hands,
         "seconds": seconds,

@@ -10,7 +10,8 @@ few carried labels, a long time gap, most labels far from every point (it jumped
 labeling that fails the plausibility check is labeled from scratch, first with the
 configured method and then with the retry method ("multi"). A from-scratch labeling identical
 to the rejected tracked one is accepted: two independent labelings agreeing outvote the
-check. Positions are millimetres in the tracker's right-handed frame; times nanoseconds.
+check; so is one that agrees with it on every label but those the shape test doubted.
+Positions are millimetres in the tracker's right-handed frame; times nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -77,12 +78,13 @@ class TrackerConfig:
     suspect_z2: a carried label whose distances to the other labels are off the learnt shape
     by more than this mean squared z-score (z = deviation / spread) is doubted. With points
     to relabel (markers that reappear), it goes to the CNN with them; alone, it stays and the
-    check judges it, and the relabel after a rejection keeps the labels tracking was sure of
-    and relabels the doubted ones with one CNN call instead of two (a partial relabel, then
-    the relabel after its rejection). User 4 capture2, 35 two-hand sequences with bursts,
-    12,814 frames (``frame_cost --data``): the CNN on 5.35 -> 3.39 % of frames, 98.32 %
-    right either way; demo replay, 2400 frames: a frame with a CNN call 3.36 -> 2.27 ms
-    median, 99.12 % right either way.
+    check judges it, and after a rejection the relabel (from scratch but for the sure
+    anchors) is accepted when it agrees on every label tracking was sure of: one CNN call
+    instead of two (a partial relabel, then the relabel after its rejection). A doubted
+    anchor is not kept. With ``jump_mm``, on User 4 capture2 (35 two-hand sequences with
+    bursts, 12,814 frames, ``frame_cost --data``): the CNN on 5.32 -> 3.39 % of frames,
+    98.34 -> 98.24 % right; demo replay, 2400 two-hand frames: a frame with a CNN call 3.36
+    -> 2.88 ms median, 99.12 % right either way.
     ghost_gate_mm / ghost_recheck_frames: a point the CNN left unlabeled is not asked about
     again while it stays within the gate of where it was, for that many frames at most.
     min_points: a hand with fewer points that cannot be tracked is "too_few_markers" (the
@@ -101,12 +103,12 @@ class TrackerConfig:
     for a hidden marker), before the frame counts as implausible (demo replay with bursts and
     the publisher's 2 ghosts a frame, 2400 frames: 66.2 -> 68.4 % right; 4: 67.7 %; no change
     without ghosts).
-    jump_mm: when most carried labels are farther than this from every point, the hand
-    moved unseen (a replay's loop, a glove back in the volume) and counts as lost: a full
-    relabel, instead of a partial one from the few labels the gate still carries, whose
-    velocities then throw the next frame off too (demo replay with bursts, 2400 frames: the
-    CNN on 2.04 -> 1.79 % of two-hand frames, 2.00 -> 1.71 % of one-hand frames, the same
-    frames right).
+    jump_mm: when most carried labels are farther than this from every point, and most
+    points from every label's predicted place, the hand moved unseen (a replay's loop, a
+    glove back in the volume) and counts as lost: a full relabel, instead of a partial one
+    from the few labels the gate still carries, whose velocities then throw the next frame
+    off too (demo replay with bursts, 2400 frames: the CNN on 2.04 -> 1.79 % of two-hand
+    frames, 2.00 -> 1.71 % of one-hand frames, the same frames right).
     """
 
     gate_mm: float = 35.0
@@ -368,7 +370,9 @@ class HandTracker:
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
         if n >= cfg.min_points:
             answered: set[str] = set()
-            anchored = self._anchored(carried_try[0]) if carried_try is not None else None
+            # a doubted anchor is not kept: the CNN would have to agree with it
+            anchored = (self._anchored(np.where(doubted, -1, carried_try[0]))
+                        if carried_try is not None else None)
             for method in dict.fromkeys((cfg.method, cfg.retry_method)):
                 if method in answered:  # PalmP fell back to Multi's views: no second Multi
                     continue
@@ -386,12 +390,12 @@ class HandTracker:
                 ok, cost, payload = self._check(labels, pts)
                 if (carried_try is not None and doubted.any()
                         and np.array_equal(labels[~doubted], carried_try[0][~doubted])):
-                    # it agrees with every label tracking was sure of and relabels the
-                    # doubted ones: what a partial relabel would have done, checked as well
-                    changed = int((labels[doubted] != carried_try[0][doubted]).sum())
-                    return self._accept(pts, t_ns, labels, "relabeled" if changed else "tracked",
-                                        res.method if changed else "tracking", changed, calls,
-                                        payload)
+                    # it agrees with every label tracking was sure of and relabels only the
+                    # doubted ones: accepted like an agreement (the check notwithstanding),
+                    # as a partial relabel of them that this relabel agreed with was before
+                    new = (labels >= 0) & (labels != carried_try[0]) & doubted
+                    return self._accept(pts, t_ns, labels, "relabeled", res.method,
+                                        int(new.sum()), calls, payload)
                 if ok:
                     relabeled = int((labels >= 0).sum())
                     return self._accept(pts, t_ns, labels, "relabeled", res.method, relabeled,
@@ -436,13 +440,17 @@ class HandTracker:
         return None
 
     def _jumped(self, pts: np.ndarray, t_ns: int) -> bool:
-        """Whether most carried labels are farther than ``jump_mm`` from the nearest point
-        to their predicted places: the hand moved unseen (a replay's loop, a glove that left
-        the volume and came back), and tracking would carry labels to the wrong points.
+        """Whether the hand moved unseen (a replay's loop, a glove back in the volume).
+
+        True when most carried labels are farther than ``jump_mm`` from every point and most
+        points farther than that from every predicted label: tracking would carry labels to
+        the wrong points. Half the markers hidden is not a jump (the points left are still
+        where their labels are predicted).
         """
-        pred = self.predict(t_ns)[self.tracked]
-        nearest = _sq_dist(pred, pts).min(axis=1)
-        return 2 * int((nearest > self.config.jump_mm**2).sum()) > len(nearest)
+        d2 = _sq_dist(self.predict(t_ns)[self.tracked], pts)
+        far = d2 > self.config.jump_mm**2
+        return bool(2 * int(far.all(axis=1).sum()) > len(d2)
+                    and 2 * int(far.all(axis=0).sum()) > len(pts))
 
     def _anchored(self, labels: np.ndarray) -> np.ndarray | None:
         """The labeling with only the anchor labels kept (-1 elsewhere), or None when none is

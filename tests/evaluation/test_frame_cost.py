@@ -42,3 +42,16 @@ def test_other_recordings_are_replayed_once_each_through_a_fresh_pipeline():
     assert len(r["total"]) == 600  # 300 frames twice, no loop
     assert r["cnn"][0] and r["cnn"][300]  # each replay starts with a fresh relabel
     assert r["correct"].mean() > 0.95
+
+
+def test_takes_of_the_same_name_in_two_folders_stay_apart(tmp_path):
+    from bridge.demo_data import demo_recordings
+
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        for p in demo_recordings(("left", "right")):
+            (tmp_path / folder / p.name).write_bytes(p.read_bytes())
+    groups = hand_groups([tmp_path], 2)
+    assert [[p.parent.name for p in g] for g in groups] == [["a", "a"], ["b", "b"]]
+    with pytest.raises(ValueError, match="no recordings"):
+        measure_recordings([], None, bursts=False)

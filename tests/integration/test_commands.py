@@ -92,7 +92,7 @@ def test_demo_runs_from_the_shipped_files_and_prints_a_summary(tmp_path):
 @needs_models
 @pytest.mark.slow
 def test_bench_reports_the_documented_keys(tmp_path):
-    mine = os.sched_getaffinity(0)
+    mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     report = run_bench(default_data(2), rate=120.0, hands=2, seconds=2.0, bursts=True,
                        sweep=False, progress=lambda *_: None,
                        calibrations=demo_calibrations(("left", "right")))
@@ -106,12 +106,13 @@ def test_bench_reports_the_documented_keys(tmp_path):
     assert report["frame_label_accuracy"] > 0.85  # the acceptance number is the bench's
     assert 0 < report["e2e_ms_p50"] <= report["e2e_ms_p99"]
     split = cpu_split()
-    if split is not None:  # the bridge had a core to itself; this process got its own back
+    if split is not None:  # the bridge had a core to itself; this thread got its own back
         assert report["cpu_affinity"] == {"bridge": sorted(split[0]),
                                           "publisher_and_subscriber": sorted(split[1])}
-    assert os.sched_getaffinity(0) == mine
+        assert os.sched_getaffinity(0) == mine
 
 
+@pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="no CPU affinity here")
 def test_the_bridge_gets_the_last_core_and_the_others_the_rest(monkeypatch):
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 2, 3})
     assert cpu_split() == ({3}, {0, 2})

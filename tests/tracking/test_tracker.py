@@ -122,22 +122,41 @@ def test_a_label_only_the_shape_doubts_goes_to_the_check_not_to_the_cnn(truth_la
     assert results[25].state == "tracked" and results[25].cnn_calls == 0
 
 
-def test_a_doubted_label_the_check_rejects_is_relabeled_with_the_sure_ones_kept(truth_labeler,
-                                                                                demo_frames):
-    frames = demo_frames["right"][:26].copy()
-    ghost = frames[25, 15] + [12.0, 0.0, 0.0]
-    frames[25, 15] = np.nan  # PinkyTip hidden; a ghost 12 mm from it takes its label
+def ghost_in_place_of(marker, frames):
+    """frames[:26] with `marker` hidden in the last one and a ghost 12 mm from it; the ghosts
+    of each frame; a check that rejects the marker's label on the ghost (the IK cannot reach
+    it there).
+    """
+    frames = frames[:26].copy()
+    ghost = frames[25, marker] + [12.0, 0.0, 0.0]
+    frames[25, marker] = np.nan
     ghosts = [np.empty((0, 3))] * 25 + [ghost[None]]
 
-    def check(markers):  # the IK cannot put PinkyTip on the ghost
-        return not np.allclose(markers[15], ghost), 1.0, None
+    def check(markers):
+        return not np.allclose(markers[marker], ghost), 1.0, None
 
+    return frames, ghosts, check
+
+
+def test_a_doubted_label_the_check_rejects_is_relabeled_in_one_cnn_call(truth_labeler,
+                                                                        demo_frames):
+    frames, ghosts, check = ghost_in_place_of(15, demo_frames["right"])  # PinkyTip
     tracker = HandTracker(truth_labeler.label, "right", 19, check=check, anchors=(16, 17, 18))
     acc, results = run(tracker, truth_labeler, frames, np.random.default_rng(23), ghosts=ghosts)
-    assert acc == 1.0
+    assert acc == 1.0  # the ghost unlabeled, every sure label kept
     assert results[25].state == "relabeled" and results[25].cnn_calls == 1
+    assert results[25].relabeled == 0  # no point got a new label
     method, _, known = truth_labeler.calls[-1]
     assert sorted(known[known >= 0].tolist()) == [16, 17, 18]  # one anchored relabel
+
+
+def test_a_doubted_anchor_is_not_kept_for_the_relabel(truth_labeler, demo_frames):
+    frames, ghosts, check = ghost_in_place_of(17, demo_frames["right"])  # a triad marker
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=check, anchors=(16, 17, 18))
+    acc, results = run(tracker, truth_labeler, frames, np.random.default_rng(24), ghosts=ghosts)
+    assert acc == 1.0 and results[25].cnn_calls == 1
+    _, _, known = truth_labeler.calls[-1]
+    assert sorted(known[known >= 0].tolist()) == [16, 18]
 
 
 def test_a_hand_that_jumped_is_relabeled_from_scratch_and_then_tracked(truth_labeler,
@@ -157,6 +176,15 @@ def test_a_hand_that_jumped_is_relabeled_from_scratch_and_then_tracked(truth_lab
     no_jump = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(jump_mm=1e6))
     run(no_jump, truth_labeler, jump, np.random.default_rng(21))
     assert len(truth_labeler.calls) - labeler_calls > 2
+
+
+def test_most_markers_hidden_at_once_is_not_a_jump(truth_labeler, demo_frames):
+    frames = demo_frames["right"][:30].copy()
+    frames[20:, 4:16] = np.nan  # 12 of 19 hidden: the 7 left are where they are predicted
+    tracker = HandTracker(truth_labeler.label, "right", 19)
+    acc, results = run(tracker, truth_labeler, frames, np.random.default_rng(25))
+    assert acc == 1.0
+    assert all(r.state == "tracked" and r.cnn_calls == 0 for r in results[20:])
 
 
 def test_timestamps_going_backwards_predict_the_last_positions(truth_labeler, demo_frames):
