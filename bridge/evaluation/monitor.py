@@ -184,6 +184,15 @@ class PoseMonitor:
             with self._lock:
                 self.correct.append(ok)
 
+    def per_frame(self) -> dict[str, list]:
+        """The pose frames so far in arrival order: ``e2e_ms``, ``bridge_ms`` and ``cnn``
+        (True where some hand was not tracked).
+        """
+        with self._lock:
+            return {"e2e_ms": [t * 1e-6 for t in self.e2e_ns],
+                    "bridge_ms": [t * 1e-6 for t in self.bridge_ns],
+                    "cnn": list(self.relabel)}
+
     def summary(self) -> MonitorSummary:
         """Counts and percentiles so far."""
         with self._lock:

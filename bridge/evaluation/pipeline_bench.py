@@ -162,8 +162,14 @@ def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float,
 
 def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts: bool,
               sweep: bool = True, progress: Any = print,
-              calibrations: dict[str, Path] | None = None) -> dict[str, Any]:
-    """The whole benchmark; returns the JSON report as a dict."""
+              calibrations: dict[str, Path] | None = None,
+              per_frame: bool = False) -> dict[str, Any]:
+    """The whole benchmark; returns the JSON report as a dict.
+
+    per_frame: also ``report["per_frame"]``, the main run's pose frames in arrival order:
+    ``e2e_ms``, ``bridge_ms`` and ``cnn`` (some hand not tracked: a CNN call or another
+    state), for ``bridge.evaluation.latency_plot``.
+    """
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     # peers do not forward to each other: the publisher connects to the bridge and to us
     mine = f"tcp/127.0.0.1:{free_tcp_port()}"
@@ -193,6 +199,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             sent = publish([endpoint, mine], data, rate, seconds, bursts)
             time.sleep(0.5)
             main = monitor.summary()
+            frames = monitor.per_frame() if per_frame else None
             seen = markers.n
             counters = query_counters(session, BRIDGE_ID)
             max_rate = rate if sent - main.frames_received == 0 else 0.0
@@ -241,6 +248,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "calibration": ({side: str(p) for side, p in calibrations.items()} if calibrations
                         else "auto"),
         "bridge_counters": counters,
+        **({"per_frame": frames} if frames is not None else {}),
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
                     "cpus": os.cpu_count(), "python": platform.python_version()},
     }

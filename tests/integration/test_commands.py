@@ -13,6 +13,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 import zenoh
 
@@ -95,7 +96,7 @@ def test_bench_reports_the_documented_keys(tmp_path):
     mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     report = run_bench(default_data(2), rate=120.0, hands=2, seconds=2.0, bursts=True,
                        sweep=False, progress=lambda *_: None,
-                       calibrations=demo_calibrations(("left", "right")))
+                       calibrations=demo_calibrations(("left", "right")), per_frame=True)
     for key in ("frames_sent", "frames_received", "dropped", "frame_label_accuracy",
                 "e2e_ms_p50", "e2e_ms_p99", "bridge_ms_p50_tracking", "bridge_ms_p50_relabel",
                 "max_rate_hz_no_drops"):
@@ -105,6 +106,10 @@ def test_bench_reports_the_documented_keys(tmp_path):
     assert report["dropped"] >= 0 and report["marker_frames_seen"] <= report["frames_sent"]
     assert report["frame_label_accuracy"] > 0.85  # the acceptance number is the bench's
     assert 0 < report["e2e_ms_p50"] <= report["e2e_ms_p99"]
+    frames = report["per_frame"]
+    assert len(frames["e2e_ms"]) == len(frames["cnn"]) == report["frames_received"]
+    assert abs(np.percentile(frames["e2e_ms"], 50) - report["e2e_ms_p50"]) < 1e-9
+    assert sum(frames["cnn"]) == report["frames_relabel"]
     split = cpu_split()
     if split is not None:  # the bridge had a core to itself; this thread got its own back
         assert report["cpu_affinity"] == {"bridge": sorted(split[0]),
