@@ -16,7 +16,7 @@ data the bridge calibrates each hand itself (``bridge.auto_calibration``).
 On Linux with two or more cores the bridge gets the last core to itself and the publisher
 and this process (its main thread and the Zenoh threads it starts) share the others
 (``cpu_split``), as in a deployment where the tracker and the game engine are other machines
-or other cores (``taskset -c 3 handbridge serve``): on the 2-core VM, three alternations of
+or other cores (``taskset -c N handbridge serve``): on the 2-core VM, three alternations of
 240 Hz two-hand runs gave e2e p50 1.50-1.56 against 1.67-1.74 ms unpinned, and p99 3.9-4.1
 against 4.2-8.5 ms.
 
