@@ -24,6 +24,7 @@ from typing import IO
 
 import zenoh
 
+from .cpus import pin_this_thread, start_on_own_core
 from .demo_data import calibration_flags, demo_calibrations, demo_recordings
 from .errors import HandbridgeError
 from .evaluation.monitor import MonitorSummary, PoseMonitor
@@ -78,8 +79,9 @@ def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
     """Run the demo for `seconds` (0: until Ctrl-C); returns the final summary. view: a live
     3D window of the poses; view_png: the last pose frame drawn into this PNG file.
 
-    The bridge runs as a child process (``handbridge serve``), so that its timing is not
-    shared with the publisher and the scoring view, which run here.
+    The bridge runs as a child process (``handbridge serve``), on a core of its own where
+    there are two or more (``bridge.cpus``), so that its timing is not shared with the
+    publisher and the scoring view, which run here on the other cores.
     """
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     source = ReplaySource.from_paths(demo_recordings(),
@@ -87,7 +89,8 @@ def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
     stop = threading.Event()
     interactive = out.isatty()
     with tempfile.TemporaryFile("w+") as log:
-        bridge = _start_bridge(endpoint, models_dir, log)
+        bridge, _, own_cores = start_on_own_core(lambda: _start_bridge(endpoint, models_dir,
+                                                                      log))
         try:
             with zenoh.open(loopback_config(connect=[endpoint])) as session:
                 try:
@@ -101,6 +104,7 @@ def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
         finally:
             stop.set()
             _stop_bridge(bridge)
+            pin_this_thread(own_cores)
     if interactive:
         print(file=out)
     print(_summary_text(summary, elapsed, counters), file=out, flush=True)

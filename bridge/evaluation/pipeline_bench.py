@@ -15,7 +15,7 @@ data the bridge calibrates each hand itself (``bridge.auto_calibration``).
 
 On Linux with two or more cores the bridge gets the last core to itself and the publisher
 and this process (its main thread and the Zenoh threads it starts) share the others
-(``cpu_split``), as in a deployment where the tracker and the game engine are other machines
+(``bridge.cpus``), as in a deployment where the tracker and the game engine are other machines
 or other cores (``taskset -c N handbridge serve``): on the 2-core VM, three alternations of
 240 Hz two-hand runs gave e2e p50 1.50-1.56 against 1.67-1.74 ms unpinned, and p99 3.9-4.1
 against 4.2-8.5 ms.
@@ -51,6 +51,7 @@ from typing import Any
 
 import zenoh
 
+from ..cpus import pin_this_thread, start_on_own_core
 from ..demo_data import calibration_flags, demo_calibrations, demo_recordings
 from ..keys import alive_key, status_key
 from ..zenoh_config import free_tcp_port, loopback_config
@@ -114,35 +115,6 @@ class _Markers:
         self._sub.undeclare()
 
 
-def cpu_split() -> tuple[set[int], set[int]] | None:
-    """(the bridge's cores, everyone else's): the last usable core for the bridge, the rest
-    for the others; None with fewer than two cores or no affinity support (macOS, Windows).
-    """
-    if not hasattr(os, "sched_setaffinity"):
-        return None
-    cores = sorted(os.sched_getaffinity(0))
-    if len(cores) < 2:
-        return None
-    return {cores[-1]}, set(cores[:-1])
-
-
-def _pin_this_thread(cores: set[int] | None) -> bool:
-    """Run the calling thread on cores (None: leave it), best effort; whether it did.
-
-    On Linux the mask is the thread's: the processes it starts inherit it, and so do the
-    threads it starts (Zenoh's, when the session opens after), but not the threads already
-    running.
-    """
-    if cores is None:
-        return False
-    try:
-        os.sched_setaffinity(0, cores)
-    except OSError as exc:  # a cpuset changed under us: measure unpinned
-        print(f"bench: cannot pin to cores {sorted(cores)}: {exc}", file=sys.stderr)
-        return False
-    return True
-
-
 def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float, bursts: bool,
             seed: int = 0) -> int:
     """Run ``handbridge publish`` to the end, connected to every endpoint; the frames it put
@@ -174,21 +146,13 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
     # peers do not forward to each other: the publisher connects to the bridge and to us
     mine = f"tcp/127.0.0.1:{free_tcp_port()}"
     cal = calibration_flags(calibrations) if calibrations else []
-    split = cpu_split()
-    own_cores = os.sched_getaffinity(0) if split else None
-    # the bridge inherits this thread's cores; then this thread, its Zenoh session and the
-    # publishers it starts move to the others
-    pinned = _pin_this_thread(split[0] if split else None)
-    try:
-        bridge = subprocess.Popen(
-            _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
-                 *cal),
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        )
-    except BaseException:
-        _pin_this_thread(own_cores)
-        raise
-    pinned = _pin_this_thread(split[1] if split else None) and pinned
+    # the bridge on a core of its own; this thread, its Zenoh session and the publishers it
+    # starts on the others
+    bridge, split, own_cores = start_on_own_core(lambda: subprocess.Popen(
+        _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
+             *cal),
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    ))
     try:
         with zenoh.open(loopback_config(listen=[mine], connect=[endpoint])) as session:
             wait_for_bridge(session, BRIDGE_ID, 120.0, bridge)
@@ -219,7 +183,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             monitor.close()
             markers.close()
     finally:
-        _pin_this_thread(own_cores)
+        pin_this_thread(own_cores)
         bridge.send_signal(signal.SIGTERM)
         try:
             _, err = bridge.communicate(timeout=20)
@@ -239,7 +203,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         else float("nan"),
         "sweep": sweep_log,
         "cpu_affinity": ({"bridge": sorted(split[0]), "publisher_and_subscriber":
-                          sorted(split[1])} if split and pinned else None),
+                          sorted(split[1])} if split else None),
         "rate_hz": rate,
         "hands": hands,
         "seconds": seconds,

@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 import zenoh
 
+from bridge.cpus import cpu_split
 from bridge.demo_data import demo_calibrations
-from bridge.evaluation.pipeline_bench import cpu_split, default_data, run_bench, wait_for_bridge
+from bridge.evaluation.pipeline_bench import default_data, run_bench, wait_for_bridge
 from bridge.labeling.model import DEFAULT_MODELS
 from bridge.zenoh_config import loopback_config
 
@@ -116,13 +117,6 @@ def test_bench_reports_the_documented_keys(tmp_path):
                                           "publisher_and_subscriber": sorted(split[1])}
         assert os.sched_getaffinity(0) == mine
 
-
-@pytest.mark.skipif(not hasattr(os, "sched_getaffinity"), reason="no CPU affinity here")
-def test_the_bridge_gets_the_last_core_and_the_others_the_rest(monkeypatch):
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 2, 3})
-    assert cpu_split() == ({3}, {0, 2})
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {5})
-    assert cpu_split() is None  # one core: nothing to split
 
 
 def test_bench_takes_exactly_the_documented_flags():
