@@ -1,4 +1,8 @@
-"""All hands of one marker source: split the cloud, then track each hand (positions in mm)."""
+"""All hands of one marker source: split the cloud, then track each hand (positions in mm).
+
+A tracked hand that jumped (``HandTracker.jumped`` on the points near its track) is reset
+first, so that its old track claims no points in the split: it is found again as a new hand.
+"""
 
 from __future__ import annotations
 
@@ -69,6 +73,10 @@ class SceneTracker:
 
     def update(self, points_mm: np.ndarray, t_ns: int) -> list[HandFrame]:
         """Track every configured hand in this frame's cloud (N, 3) mm; one HandFrame per side."""
+        claim = self.splitter.config.track_gate_mm
+        for tr in self.trackers.values():  # a hand that jumped claims no points by its track
+            if tr.is_tracking and tr.jumped(points_mm, t_ns, claim_mm=claim):
+                tr.reset()
         clusters = self.splitter.split(points_mm, self.anchors(t_ns), self.last_seen())
         frames = []
         for side in self.sides:
