@@ -43,6 +43,10 @@ class SplitConfig:
 
     sides: the hands expected, one or two distinct of "left"/"right", in hand order.
     track_gate_mm: a point joins a tracked hand only within this distance of one of its markers.
+    jump_mm: a tracked hand most of whose markers are farther than this from every point, and
+    most of whose points (those within the track gate) are farther than this from every one
+    of its markers, jumped (a replay's loop): it claims nothing by its track and is found
+    again as a new hand (at the demo's loop its old track had taken the other hand's points).
     link_mm: single-linkage distance that groups the points of one hand.
     attach_mm: a group too small to be a hand joins the nearest hand within this distance.
     min_points: a new hand needs at least this many points.
@@ -56,6 +60,7 @@ class SplitConfig:
 
     sides: tuple[str, ...] = ("right",)
     track_gate_mm: float = 60.0
+    jump_mm: float = 18.0
     link_mm: float = 65.0
     attach_mm: float = 100.0
     min_points: int = 5
@@ -71,7 +76,7 @@ class SplitConfig:
             raise TrackerConfigError(
                 f"sides must be one or two distinct of {SIDES}, got {self.sides!r}"
             )
-        for name in ("track_gate_mm", "link_mm", "attach_mm"):
+        for name in ("track_gate_mm", "jump_mm", "link_mm", "attach_mm"):
             if not getattr(self, name) > 0:
                 raise TrackerConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not isinstance(self.min_points, int) or self.min_points < 3:
@@ -126,17 +131,24 @@ def side_from_triad(
     return "right" if side_score(points, triad, members) * right_sign >= 0 else "left"
 
 
-def _nearest(points: np.ndarray, anchors: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """For each point: index of the anchor set with the nearest anchor, and that distance."""
+def _nearest(points: np.ndarray, anchors: list[np.ndarray]
+             ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """For each point: index of the anchor set with the nearest anchor, and that distance;
+    for each anchor set, each anchor's distance to the nearest point (mm).
+    """
     best = np.full(len(points), np.inf)
     which = np.full(len(points), -1, dtype=np.int64)
+    to_points = []
     for h, a in enumerate(anchors):
         if len(a) == 0:
+            to_points.append(np.empty(0))
             continue
-        d = cdist(points, a).min(axis=1)
+        d_all = cdist(points, a)
+        d = d_all.min(axis=1)
+        to_points.append(d_all.min(axis=0) if len(points) else np.full(len(a), np.inf))
         closer = d < best
         best[closer], which[closer] = d[closer], h
-    return which, best
+    return which, best, to_points
 
 
 def _two_means(points: np.ndarray, iterations: int = 10) -> np.ndarray:
@@ -186,12 +198,14 @@ class HandSplitter:
         out: dict[str, HandCluster] = {}
         owner = np.full(len(points), -1, dtype=np.int64)
         if tracked:
-            which, dist = _nearest(points, [anchors[s] for s in tracked])
+            which, dist, to_points = _nearest(points, [anchors[s] for s in tracked])
             near = dist <= cfg.track_gate_mm
             owner[near] = which[near]
             for h, side in enumerate(tracked):
                 mine = np.flatnonzero(owner == h)
-                if len(mine) >= cfg.min_points:
+                jumped = (2 * int((to_points[h] > cfg.jump_mm).sum()) > len(to_points[h])
+                          and 2 * int((dist[mine] > cfg.jump_mm).sum()) > len(mine))
+                if len(mine) >= cfg.min_points and not jumped:
                     out[side] = HandCluster(side, mine, False)
                 else:  # the hand jumped away from its track: find it again this frame
                     owner[mine] = -1
@@ -224,7 +238,7 @@ class HandSplitter:
             return []
         rest = np.concatenate(small) if small else np.empty(0, dtype=np.int64)
         while len(rest):  # attach in passes: a group may reach a hand through another one
-            which, dist = _nearest(pts[rest], [pts[h] for h in hands])
+            which, dist, _ = _nearest(pts[rest], [pts[h] for h in hands])
             near = dist <= cfg.attach_mm
             if not near.any():
                 break

@@ -1,7 +1,7 @@
 """All hands of one marker source: split the cloud, then track each hand (positions in mm).
 
-A tracked hand that jumped (``HandTracker.jumped`` on the points near its track) is reset
-first, so that its old track claims no points in the split: it is found again as a new hand.
+A tracked hand the split finds again as a new hand (it jumped away from its track,
+``SplitConfig.jump_mm``) is reset before it is tracked: its track is stale.
 """
 
 from __future__ import annotations
@@ -73,16 +73,14 @@ class SceneTracker:
 
     def update(self, points_mm: np.ndarray, t_ns: int) -> list[HandFrame]:
         """Track every configured hand in this frame's cloud (N, 3) mm; one HandFrame per side."""
-        claim = self.splitter.config.track_gate_mm
-        for tr in self.trackers.values():  # a hand that jumped claims no points by its track
-            if tr.is_tracking and tr.jumped(points_mm, t_ns, claim_mm=claim):
-                tr.reset()
         clusters = self.splitter.split(points_mm, self.anchors(t_ns), self.last_seen())
         frames = []
         for side in self.sides:
             cluster = clusters.get(side)
             idx = cluster.indices if cluster is not None else np.empty(0, dtype=np.int64)
             tracker = self.trackers[side]
+            if cluster is not None and cluster.new and tracker.is_tracking:
+                tracker.reset()  # found again away from its track
             try:
                 result = tracker.update(points_mm[idx], t_ns)
             except HandbridgeError as exc:  # e.g. a hand cloud the labeler refuses

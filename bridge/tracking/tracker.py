@@ -108,10 +108,8 @@ class TrackerConfig:
     glove back in the volume) and counts as lost: a full relabel, instead of a partial one
     from the few labels the gate still carries, whose velocities then throw the next frame
     off too (demo replay with bursts, 2400 frames: the CNN on 2.04 -> 1.79 % of two-hand
-    frames, 2.00 -> 1.71 % of one-hand frames, the same frames right). ``SceneTracker`` asks
-    the same before it splits a cloud, so that a hand that jumped claims no points by its
-    old track (at the replay's loop the left PinkyTip went to the right hand: two-hand
-    frames right 99.12 -> 99.33 %).
+    frames, 2.00 -> 1.71 % of one-hand frames, the same frames right). The hand splitter
+    asks the same of a cloud with several hands (``SplitConfig.jump_mm``).
     """
 
     gate_mm: float = 35.0
@@ -324,7 +322,7 @@ class HandTracker:
         labels: np.ndarray | None = None
         gap = self._t_ns is None or abs(t_ns - self._t_ns) * 1e-9 > cfg.max_gap_s
         tracking = not gap and self.is_tracking
-        if tracking and self.jumped(pts, t_ns):
+        if tracking and self._jumped(pts, t_ns):
             self.reset()
             tracking = False
         if n < cfg.min_points and not tracking:
@@ -442,26 +440,18 @@ class HandTracker:
                 return labels, payload
         return None
 
-    def jumped(self, pts: np.ndarray, t_ns: int, claim_mm: float | None = None) -> bool:
-        """Whether the hand moved unseen (a replay's loop, a glove back in the volume), seen
-        in points (N, 3) mm at t_ns.
+    def _jumped(self, pts: np.ndarray, t_ns: int) -> bool:
+        """Whether the hand moved unseen (a replay's loop, a glove back in the volume).
 
         True when most carried labels are farther than ``jump_mm`` from every point and most
         points farther than that from every predicted label: tracking would carry labels to
         the wrong points. Half the markers hidden is not a jump (the points left are still
-        where their labels are predicted). claim_mm: only the points within this distance of
-        a predicted label count (a cloud with other hands in it); None: all of them.
+        where their labels are predicted).
         """
-        if not self.tracked.any() or not len(pts):
-            return False
         d2 = _sq_dist(self.predict(t_ns)[self.tracked], pts)
-        if claim_mm is not None:
-            d2 = d2[:, d2.min(axis=0) <= claim_mm**2]
-            if not d2.shape[1]:
-                return True  # nothing where the hand should be
         far = d2 > self.config.jump_mm**2
         return bool(2 * int(far.all(axis=1).sum()) > len(d2)
-                    and 2 * int(far.all(axis=0).sum()) > d2.shape[1])
+                    and 2 * int(far.all(axis=0).sum()) > len(pts))
 
     def _anchored(self, labels: np.ndarray) -> np.ndarray | None:
         """The labeling with only the anchor labels kept (-1 elsewhere), or None when none is

@@ -67,6 +67,21 @@ def test_a_lost_hand_is_found_next_to_a_tracked_one_and_gets_the_other_side(demo
     assert np.all(truth[hands["right"].indices] == "right")
 
 
+def test_hands_that_jumped_claim_nothing_by_their_tracks_and_are_found_again(demo_frames):
+    pts, truth = two_hands(demo_frames, 0, np.random.default_rng(5))  # the loop's first frame
+    anchors = {"left": demo_frames["left"][299], "right": demo_frames["right"][299]}
+    hands = HandSplitter(BOTH).split(pts, anchors)
+    for side in ("left", "right"):
+        assert hands[side].new
+        assert set(hands[side].indices.tolist()) == set(np.flatnonzero(truth == side).tolist())
+    # half of one hand hidden is no jump: the points left are where its track says
+    hidden = np.flatnonzero(truth == "left")[:10]
+    keep = np.setdiff1d(np.arange(len(pts)), hidden)
+    anchors = {"left": demo_frames["left"][0], "right": demo_frames["right"][0]}
+    hands = HandSplitter(BOTH).split(pts[keep], anchors)
+    assert not hands["left"].new and not hands["right"].new
+
+
 def test_hands_touching_are_cut_in_two(demo_frames):
     left, right = demo_frames["left"][0], demo_frames["right"][0]
     gap = np.nanmin(right[:, 0]) - np.nanmax(left[:, 0])
@@ -122,7 +137,7 @@ def test_mirrored_right_hand_reads_as_left(markerset, demo_frames):
 
 @pytest.mark.parametrize("kwargs", [
     {"sides": ()}, {"sides": ("left", "left")}, {"sides": ("up",)},
-    {"track_gate_mm": -1.0}, {"min_points": 2}, {"max_points": 6},
+    {"track_gate_mm": -1.0}, {"jump_mm": 0.0}, {"min_points": 2}, {"max_points": 6},
     {"left_direction": (0.0, 0.0, 0.0)}, {"left_direction": (1.0, 0.0)},
 ])
 def test_bad_split_config_is_rejected(kwargs):

@@ -24,13 +24,13 @@ class PositionOracle:
         return type("Result", (), {"labels": labels, "method": method})()
 
 
-def replay(frames_by_side, config=None):
+def replay(frames_by_side, config=None, split=SplitConfig(sides=("left", "right"))):
     """Track the frames of both hands as one shuffled cloud; per frame, whether every point of
     every hand got its own label.
     """
     oracle = PositionOracle()
     trackers = {s: HandTracker(oracle.label, s, 19, config) for s in ("left", "right")}
-    scene = SceneTracker(HandSplitter(SplitConfig(sides=("left", "right"))), trackers)
+    scene = SceneTracker(HandSplitter(split), trackers)
     rng = np.random.default_rng(0)
     right = []
     for f in range(len(frames_by_side["left"])):
@@ -50,6 +50,7 @@ def replay(frames_by_side, config=None):
 def test_both_hands_that_jumped_at_once_are_split_and_labeled_afresh(demo_frames):
     loop = {s: np.concatenate([f[-10:], f[:10]]) for s, f in demo_frames.items()}
     assert all(replay(loop))
-    # without the jump test the old tracks claim the points at the jump: a marker of one
-    # hand goes to the other and that frame is wrong
-    assert not all(replay(loop, TrackerConfig(jump_mm=1e6)))
+    # without the split's jump test the old tracks claim the points at the jump: a marker of
+    # one hand goes to the other and that frame is wrong
+    no_jump = SplitConfig(sides=("left", "right"), jump_mm=1e6)
+    assert not all(replay(loop, TrackerConfig(jump_mm=1e6), no_jump))

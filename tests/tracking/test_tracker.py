@@ -458,15 +458,3 @@ def test_bad_reacquire_settings_are_rejected(kwargs):
     with pytest.raises(TrackerConfigError):
         TrackerConfig(**kwargs)
 
-
-def test_a_jump_is_judged_on_the_points_near_the_hand_when_other_hands_share_the_cloud(
-        truth_labeler, demo_frames):
-    frames = demo_frames["right"]
-    tracker = HandTracker(truth_labeler.label, "right", 19)
-    run(tracker, truth_labeler, frames[:10], np.random.default_rng(26))
-    t = 10 * DT_NS
-    other = frames[10] + [400.0, 0.0, 0.0]  # another hand, 40 cm away
-    assert not tracker.jumped(np.concatenate([frames[10], other]), t, claim_mm=60.0)
-    assert not tracker.jumped(np.concatenate([frames[10][:7], other]), t, claim_mm=60.0)
-    assert tracker.jumped(other, t, claim_mm=60.0)  # nothing where the hand should be
-    assert tracker.jumped(np.concatenate([frames[0], other]), t, claim_mm=60.0)  # the loop
