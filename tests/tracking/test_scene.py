@@ -9,6 +9,7 @@ from bridge.tracking.scene import SceneTracker
 from bridge.tracking.tracker import HandTracker, TrackerConfig
 
 DT_NS = 4_166_667  # 240 Hz
+BOTH = SplitConfig(sides=("left", "right"))
 
 
 class PositionOracle:
@@ -24,7 +25,7 @@ class PositionOracle:
         return type("Result", (), {"labels": labels, "method": method})()
 
 
-def replay(frames_by_side, config=None, split=SplitConfig(sides=("left", "right"))):
+def replay(frames_by_side, config=None, split=BOTH):
     """Track the frames of both hands as one shuffled cloud; per frame, whether every point of
     every hand got its own label.
     """
