@@ -45,8 +45,13 @@ class SplitConfig:
     track_gate_mm: a point joins a tracked hand only within this distance of one of its markers.
     jump_mm: a tracked hand most of whose markers are farther than this from every point, and
     most of whose points (those within the track gate) are farther than this from every one
-    of its markers, jumped (a replay's loop): it claims nothing by its track and is found
-    again as a new hand (at the demo's loop its old track had taken the other hand's points).
+    of its markers, jumped (a replay's loop, a glove back in the volume): it claims nothing
+    by its track and is found again as a new hand, which ``SceneTracker`` relabels from
+    scratch (half the markers hidden is no jump: the points left are where the track says).
+    Demo replay with bursts, 2400 frames: the CNN on 2.04 -> 1.75 % of two-hand frames (a
+    partial relabel from the few labels the gate still carried, whose velocities cost a
+    second CNN frame) and 2.00 -> 1.71 % of one-hand frames; two-hand frames right 99.12 ->
+    99.33 % (the old track had given the left PinkyTip to the right hand).
     link_mm: single-linkage distance that groups the points of one hand.
     attach_mm: a group too small to be a hand joins the nearest hand within this distance.
     min_points: a new hand needs at least this many points.

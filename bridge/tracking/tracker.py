@@ -1,17 +1,17 @@
 """Frame-to-frame marker labels for one hand: carry what is tracked, ask the CNN for the rest.
 
-Every frame, each label seen in the previous frame is predicted forward at constant velocity
-and matched to the new points by a minimum-cost assignment (squared distance, mm^2) within a
-gate (mm). A short local search then swaps pairs of matched labels where the prediction alone
-is ambiguous and the hand's learnt shape (running mean and spread of the distances between
-markers, mm) says the swapped labeling fits better. Points left unmatched (markers that
-reappear or are new) go to the labeler with the carried labels as ``known``; a hand with too
-few carried labels, a long time gap, most labels far from every point (it jumped), or a
-labeling that fails the plausibility check is labeled from scratch, first with the
-configured method and then with the retry method ("multi"). A from-scratch labeling identical
-to the rejected tracked one is accepted: two independent labelings agreeing outvote the
-check; so is one that agrees with it on every label but those the shape test doubted.
-Positions are millimetres in the tracker's right-handed frame; times nanoseconds.
+Every frame, each label seen in the previous frame is predicted forward at constant velocity and
+matched to the new points by a minimum-cost assignment (squared distance, mm^2) within a gate
+(mm). A short local search then swaps pairs of matched labels where the prediction alone is
+ambiguous and the hand's learnt shape (running mean and spread of the distances between markers,
+mm) says the swapped labeling fits better. Points left unmatched (markers that reappear or are
+new) go to the labeler with the carried labels as ``known``; a hand with too few carried labels,
+a long time gap, or a labeling that fails the plausibility check is labeled from scratch (and
+one that jumped is reset by ``SceneTracker`` first), first with the configured method and then
+with the retry method ("multi"). A from-scratch labeling identical to the rejected tracked one
+is accepted: two independent labelings agreeing outvote the check; so is one that agrees with it
+on every label but those the shape test doubted. Positions are millimetres in the tracker's
+right-handed frame; times nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -75,16 +75,16 @@ class TrackerConfig:
     shape_min_frames: frames a pair of markers must have been seen in before its distance
     counts; shape_std_range_mm: spreads are clipped below by the first value and pairs more
     variable than the second are ignored; shape_horizon: frames of the running average.
-    suspect_z2: a carried label whose distances to the other labels are off the learnt shape
-    by more than this mean squared z-score (z = deviation / spread) is doubted. With points
-    to relabel (markers that reappear), it goes to the CNN with them; alone, it stays and the
-    check judges it, and after a rejection the relabel (from scratch but for the sure
-    anchors) is accepted when it agrees on every label tracking was sure of: one CNN call
-    instead of two (a partial relabel, then the relabel after its rejection). A doubted
-    anchor is not kept. With ``jump_mm``, on User 4 capture2 (35 two-hand sequences with
-    bursts, 12,814 frames, ``frame_cost --data``): the CNN on 5.32 -> 3.39 % of frames,
-    98.34 -> 98.24 % right; demo replay, 2400 two-hand frames: a frame with a CNN call 3.36
-    -> 2.88 ms median, 99.12 % right either way.
+    suspect_z2: a carried label whose distances to the other labels are off the learnt shape by
+    more than this mean squared z-score (z = deviation / spread) is doubted. With points to
+    relabel (markers that reappear), it goes to the CNN with them; alone, it stays and the check
+    judges it, and after a rejection the relabel (from scratch but for the sure anchors) is
+    accepted when it agrees on every label tracking was sure of: one CNN call instead of two (a
+    partial relabel, then the relabel after its rejection). A doubted anchor is not kept. With
+    the jump test (``SplitConfig.jump_mm``), on User 4 capture2 (35 two-hand sequences with
+    bursts, 12,814 frames, ``frame_cost --data``): the CNN on 5.32 -> 3.36 % of frames, 98.34 ->
+    98.28 % right; demo replay, 2400 two-hand frames: a frame with a CNN call 3.36 -> 2.6-3.0 ms
+    median, 99.12 -> 99.33 % right.
     ghost_gate_mm / ghost_recheck_frames: a point the CNN left unlabeled is not asked about
     again while it stays within the gate of where it was, for that many frames at most.
     min_points: a hand with fewer points that cannot be tracked is "too_few_markers" (the
@@ -103,13 +103,6 @@ class TrackerConfig:
     for a hidden marker), before the frame counts as implausible (demo replay with bursts and
     the publisher's 2 ghosts a frame, 2400 frames: 66.2 -> 68.4 % right; 4: 67.7 %; no change
     without ghosts).
-    jump_mm: when most carried labels are farther than this from every point, and most
-    points from every label's predicted place, the hand moved unseen (a replay's loop, a
-    glove back in the volume) and counts as lost: a full relabel, instead of a partial one
-    from the few labels the gate still carries, whose velocities then throw the next frame
-    off too (demo replay with bursts, 2400 frames: the CNN on 2.04 -> 1.79 % of two-hand
-    frames, 2.00 -> 1.71 % of one-hand frames, the same frames right). The hand splitter
-    asks the same of a cloud with several hands (``SplitConfig.jump_mm``).
     """
 
     gate_mm: float = 35.0
@@ -130,10 +123,9 @@ class TrackerConfig:
     reacquire_gate_mm: float = 15.0
     reacquire_ratio: float = 1.5
     drop_worst: int = 2
-    jump_mm: float = 18.0
 
     def __post_init__(self) -> None:
-        for name in ("gate_mm", "max_gap_s", "ghost_gate_mm", "jump_mm"):
+        for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
             if not getattr(self, name) > 0:
                 raise TrackerConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not isinstance(self.repair_markers, int) or not 0 <= self.repair_markers <= 4:
@@ -322,9 +314,6 @@ class HandTracker:
         labels: np.ndarray | None = None
         gap = self._t_ns is None or abs(t_ns - self._t_ns) * 1e-9 > cfg.max_gap_s
         tracking = not gap and self.is_tracking
-        if tracking and self._jumped(pts, t_ns):
-            self.reset()
-            tracking = False
         if n < cfg.min_points and not tracking:
             self.reset()
             return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
@@ -439,19 +428,6 @@ class HandTracker:
             if ok:
                 return labels, payload
         return None
-
-    def _jumped(self, pts: np.ndarray, t_ns: int) -> bool:
-        """Whether the hand moved unseen (a replay's loop, a glove back in the volume).
-
-        True when most carried labels are farther than ``jump_mm`` from every point and most
-        points farther than that from every predicted label: tracking would carry labels to
-        the wrong points. Half the markers hidden is not a jump (the points left are still
-        where their labels are predicted).
-        """
-        d2 = _sq_dist(self.predict(t_ns)[self.tracked], pts)
-        far = d2 > self.config.jump_mm**2
-        return bool(2 * int(far.all(axis=1).sum()) > len(d2)
-                    and 2 * int(far.all(axis=0).sum()) > len(pts))
 
     def _anchored(self, labels: np.ndarray) -> np.ndarray | None:
         """The labeling with only the anchor labels kept (-1 elsewhere), or None when none is

@@ -159,34 +159,6 @@ def test_a_doubted_anchor_is_not_kept_for_the_relabel(truth_labeler, demo_frames
     assert sorted(known[known >= 0].tolist()) == [16, 18]
 
 
-def test_a_hand_that_jumped_is_relabeled_from_scratch_and_then_tracked(truth_labeler,
-                                                                        demo_frames):
-    frames = demo_frames["right"]
-    jump = np.concatenate([frames[-10:], frames[:10]])  # a replay's loop: 2.5 s back at once
-    miss = np.linalg.norm(frames[0] - frames[-1], axis=1)
-    assert np.median(miss) > 18.0 and (miss < 35.0).sum() >= 5  # some labels still in the gate
-    tracker = HandTracker(truth_labeler.label, "right", 19)
-    acc, results = run(tracker, truth_labeler, jump, np.random.default_rng(21))
-    assert acc == 1.0
-    assert results[10].state == "relabeled" and truth_labeler.calls[-1][2] is None
-    assert all(r.state == "tracked" and r.cnn_calls == 0 for r in results[11:])
-    # without the jump test, the few labels the gate still carries make a partial relabel
-    # whose velocities throw the next frame off: a second relabel
-    labeler_calls = len(truth_labeler.calls)
-    no_jump = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(jump_mm=1e6))
-    run(no_jump, truth_labeler, jump, np.random.default_rng(21))
-    assert len(truth_labeler.calls) - labeler_calls > 2
-
-
-def test_most_markers_hidden_at_once_is_not_a_jump(truth_labeler, demo_frames):
-    frames = demo_frames["right"][:30].copy()
-    frames[20:, 4:16] = np.nan  # 12 of 19 hidden: the 7 left are where they are predicted
-    tracker = HandTracker(truth_labeler.label, "right", 19)
-    acc, results = run(tracker, truth_labeler, frames, np.random.default_rng(25))
-    assert acc == 1.0
-    assert all(r.state == "tracked" and r.cnn_calls == 0 for r in results[20:])
-
-
 def test_timestamps_going_backwards_predict_the_last_positions(truth_labeler, demo_frames):
     tracker = HandTracker(truth_labeler.label, "right", 19)
     frames = demo_frames["right"]
@@ -305,7 +277,6 @@ def test_a_ghost_every_labeling_takes_is_dropped_instead_of_an_implausible_frame
 @pytest.mark.parametrize("kwargs", [
     {"gate_mm": 0.0}, {"min_tracked": 0}, {"shape_weight_mm2": -1.0},
     {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5}, {"drop_worst": 5},
-    {"jump_mm": 0.0},
 ])
 def test_bad_config_is_rejected_with_the_value(kwargs):
     with pytest.raises(TrackerConfigError, match=re.escape(repr(next(iter(kwargs.values()))))):
