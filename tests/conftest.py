@@ -37,18 +37,25 @@ class TruthLabeler:
     ``truth`` (N,) int is the true marker index of each point of the next call (-1: ghost).
     Known labels are kept, as the real labeler does. ``wrong`` (optional callable) may corrupt
     the answer: wrong(labels, method) -> labels. Every call is recorded in ``calls`` as
-    (method, side, known copy or None).
+    (method, side, known copy or None). With ``points`` (N, 3) set too, a call may pass a
+    subset of them: each point's truth is that of the same point in ``points``.
     """
 
     def __init__(self) -> None:
         self.truth = np.empty(0, dtype=np.int64)
+        self.points: np.ndarray | None = None
         self.calls: list[tuple[str, str, np.ndarray | None]] = []
         self.wrong = None
 
     def label(self, points_mm, *, method, side, known=None):
-        assert len(points_mm) == len(self.truth), "set truth for this frame first"
+        truth = self.truth
+        if self.points is not None and len(points_mm) != len(truth):
+            same = (np.asarray(points_mm)[:, None, :] == self.points[None]).all(axis=2)
+            assert same.any(axis=1).all(), "a point that is not in this frame's points"
+            truth = truth[same.argmax(axis=1)]
+        assert len(points_mm) == len(truth), "set truth for this frame first"
         self.calls.append((method, side, None if known is None else np.array(known)))
-        labels = self.truth.copy()
+        labels = truth.copy()
         if known is not None:
             keep = known >= 0
             labels[keep] = known[keep]

@@ -2,10 +2,14 @@
 
 Every frame, each label seen in the previous frame is predicted forward at constant velocity and
 matched to the new points by a minimum-cost assignment (squared distance, mm^2) within a gate
-(mm). A short local search then swaps pairs of matched labels where the prediction alone is
-ambiguous and the hand's learnt shape (running mean and spread of the distances between markers,
-mm) says the swapped labeling fits better. Points left unmatched (markers that reappear or are
-new) go to the labeler with the carried labels as ``known``; a hand with too few carried labels,
+(mm). A short local search then swaps pairs of matched labels, or gives a label an unmatched
+point instead of its own (a ghost nearer the prediction than the marker), where the prediction
+alone is ambiguous and the hand's learnt shape (running mean and spread of the distances between
+markers, mm) says the other labeling fits better. Points left unmatched (markers that reappear
+or are new) are re-acquired from the last solved hand model where it puts a free label near
+them; a new point far from every free label's modelled place is left out until it persists (a
+ghost of one frame costs no CNN call); the rest go to the labeler with the carried labels as
+``known``; a hand with too few carried labels,
 a long time gap, or a labeling that fails the plausibility check is labeled from scratch (and
 one that jumped is reset by ``SceneTracker`` first), first with the configured method and then
 with the retry method ("multi"). A from-scratch labeling identical to the rejected tracked one
@@ -35,6 +39,7 @@ SIDES = ("left", "right")
 SHAPE_REFRESH = 8
 """Frames between recomputations of the shape weights used by the swap search."""
 _BIG = 1e12
+_NO_POINTS = np.empty((0, 3))
 
 
 class LabelingLike(Protocol):
@@ -70,8 +75,11 @@ class TrackerConfig:
     views when a triad marker is hidden, and Multi again cost 5 ms for nothing: 99.12 % of
     two-hand demo frames right with bursts either way, ``bridge.evaluation.frame_cost``).
     shape_weight_mm2: weight of the shape term (in squared spreads) against the prediction
-    term (mm^2) when deciding a swap; 0 turns the swap search off.
-    swap_margin_mm2: only pairs whose swap costs the prediction less than this are tried.
+    term (mm^2) when deciding a swap; 0 turns the swap search off. The same cost decides
+    whether a label takes an unmatched point instead (demo replay with bursts and 2 ghosts a
+    frame: of 176 ghosts carried in place of a seen marker, 91 remain, 4.5-11 mm from it).
+    swap_margin_mm2: only swaps (of two labels, or of a label's point for an unmatched one)
+    that cost the prediction less than this are tried.
     shape_min_frames: frames a pair of markers must have been seen in before its distance
     counts; shape_std_range_mm: spreads are clipped below by the first value and pairs more
     variable than the second are ignored; shape_horizon: frames of the running average.
@@ -98,6 +106,16 @@ class TrackerConfig:
     label's place, takes that label without the CNN (gate 0: always ask the CNN). Demo
     replay with occlusion bursts, 2,400 two-hand frames: 85 frames called the CNN with a
     10 mm gate, 73 with 15 or 20 mm, and none of the re-acquired labelings was wrong.
+    ghost_model_mm / ghost_persist_mm: a point left unmatched that is farther than
+    ghost_model_mm from every free label's modelled place (the solved hand says no hidden
+    marker is there) is left out, unlabeled and not shown to the CNN, unless it lies within
+    ghost_persist_mm of such a point of the previous frame: then it persists, as a marker
+    does, and the CNN is asked (0: off). Demo replay with bursts and the publisher's 2 ghosts a
+    frame (new every frame), 2400 two-hand frames, with the unmatched search of the shape
+    test: 68.2 -> 89.5 % right, the CNN on 65 -> 9.8 % of frames (20 mm: 91.5 %, 40 mm: 81.6
+    %); without ghosts 99.33 % either way; User 4 capture2 with bursts (12,814 frames, no
+    ghosts): 98.28 -> 98.19 % (a marker back from a long burst far from its modelled place waits
+    a frame; 20 mm: 98.16 %, 40 mm: 98.24 %).
     drop_worst: when every labeling fails the check, the cheapest one is tried again with its
     worst-fitting point unlabeled, one point at a time up to this many (a ghost the CNN took
     for a hidden marker), before the frame counts as implausible (demo replay with bursts and
@@ -123,6 +141,8 @@ class TrackerConfig:
     reacquire_gate_mm: float = 15.0
     reacquire_ratio: float = 1.5
     drop_worst: int = 2
+    ghost_model_mm: float = 25.0
+    ghost_persist_mm: float = 20.0
 
     def __post_init__(self) -> None:
         for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
@@ -133,7 +153,8 @@ class TrackerConfig:
                 f"repair_markers must be an integer in [0, 4], got {self.repair_markers!r}")
         if not self.reacquire_ratio >= 1.0:
             raise TrackerConfigError(f"reacquire_ratio must be >= 1, got {self.reacquire_ratio!r}")
-        for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2", "reacquire_gate_mm"):
+        for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2", "reacquire_gate_mm",
+                     "ghost_model_mm", "ghost_persist_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         if not isinstance(self.drop_worst, int) or not 0 <= self.drop_worst <= 4:
@@ -260,6 +281,7 @@ class HandTracker:
         self._t_ns: int | None = None
         self._ghosts = np.empty((0, 3))
         self._ghost_age = 0
+        self._unexplained = _NO_POINTS  # last frame's points the hand model could not explain
         self._snapshot: np.ndarray | None = None
         self._frames_since_snapshot = 0
 
@@ -270,6 +292,7 @@ class HandTracker:
         self._vel[:] = 0.0
         self._t_ns = None
         self._ghosts = np.empty((0, 3))
+        self._unexplained = _NO_POINTS
         self._model_mm = None
 
     @property
@@ -318,6 +341,8 @@ class HandTracker:
             self.reset()
             return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
                                "too_few_markers", "tracking", 0, 0, None)
+        previous, self._unexplained = self._unexplained, _NO_POINTS
+        unexplained = np.zeros(n, dtype=bool)
         best: tuple[float, np.ndarray, str, Any] | None = None
         carried_try: tuple[np.ndarray, str, str, int, Any] | None = None
         doubted = np.zeros(n, dtype=bool)  # points whose carried label the shape test doubted
@@ -332,23 +357,19 @@ class HandTracker:
                     doubted, pending = pending, np.zeros(n, dtype=bool)
                 if int((carried >= 0).sum()) == self.n_labels:
                     pending[:] = False  # every label carried: the rest are ghosts, no CNN
+                found = carried
                 if pending.any() and self._model_mm is not None and cfg.reacquire_gate_mm > 0:
-                    found = self._reacquire(pts, carried, pending)
-                    if found is not None:
-                        ok, cost, payload = self._check(found, pts)
-                        if ok:
-                            return self._accept(pts, t_ns, found, "tracked", "tracking", 0,
-                                                calls, payload)
+                    found, pending, unexplained = self._reacquire(pts, carried, pending, previous)
+                    self._unexplained = pts[unexplained]
                 if pending.any() and n >= cfg.min_points:
-                    res = self.label_fn(pts, method=cfg.method, side=self.side, known=carried)
+                    labels, method = self._relabel_pending(pts, found, unexplained)
                     calls += 1
-                    labels, method = _as_labels(res.labels, n, self.n_labels), res.method
-                    relabeled = int(((labels >= 0) & (carried < 0)).sum())
+                    relabeled = int(((labels >= 0) & (found < 0)).sum())
                     state = "relabeled" if relabeled else "tracked"
                     if not relabeled:
                         method = "tracking"
                 else:
-                    labels, method, relabeled, state = carried, "tracking", 0, "tracked"
+                    labels, method, relabeled, state = found, "tracking", 0, "tracked"
                 ok, cost, payload = self._check(labels, pts)
                 if ok:
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
@@ -458,31 +479,61 @@ class HandTracker:
                 return trial, trial_payload
         return None
 
-    def _reacquire(self, pts: np.ndarray, carried: np.ndarray, pending: np.ndarray
-                   ) -> np.ndarray | None:
-        """Labels with every pending point re-acquired from the solved hand model, or None
-        when one of them is not unambiguously near a free label's modelled place.
+    def _reacquire(self, pts: np.ndarray, carried: np.ndarray, pending: np.ndarray,
+                   previous: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the solved hand model says of the pending points: (labels with the points
+        unambiguously near a free label's modelled place re-acquired, the points still
+        pending, the points it cannot explain).
+
+        A point cannot be explained when it is farther than ``ghost_model_mm`` from every
+        free label's modelled place, unless it persists: it lies within ``ghost_persist_mm``
+        of a point unexplained in the previous frame (`previous`, (K, 3) mm).
         """
         cfg = self.config
         has = carried >= 0
         model = self._model_mm + np.median(pts[has] - self._pos[carried[has]], axis=0)
         free = np.setdiff1d(np.flatnonzero(np.isfinite(model[:, 0])), carried[has])
         idx = np.flatnonzero(pending)
-        if len(free) < len(idx):
-            return None
+        out, rest = carried.copy(), pending.copy()
+        unexplained = np.zeros(len(pts), dtype=bool)
+        if not len(free):
+            return out, rest, unexplained
         d2 = _sq_dist(pts[idx], model)  # (pending, M)
         gate2 = cfg.reacquire_gate_mm**2
         sub = d2[:, free]
         r, c = linear_sum_assignment(np.where(sub <= gate2, sub, _BIG))
-        if len(r) < len(idx) or (sub[r, c] > gate2).any():
-            return None
+        near = sub[r, c] <= gate2
+        r, c = r[near], c[near]
         others = d2.copy()
         others[r, free[c]] = np.inf
-        if (others[r].min(axis=1) < cfg.reacquire_ratio**2 * sub[r, c]).any():
-            return None
-        out = carried.copy()
+        clear = others[r].min(axis=1) >= cfg.reacquire_ratio**2 * sub[r, c]
+        r, c = r[clear], c[clear]
         out[idx[r]] = free[c]
-        return out
+        rest[idx[r]] = False
+        if cfg.ghost_model_mm > 0:
+            far = idx[sub.min(axis=1) > cfg.ghost_model_mm**2]
+            if len(far) and len(previous):
+                persists = _sq_dist(pts[far], previous).min(axis=1) <= cfg.ghost_persist_mm**2
+                far = far[~persists]
+            unexplained[far] = True
+            rest[far] = False
+        return out, rest, unexplained
+
+    def _relabel_pending(self, pts: np.ndarray, known: np.ndarray, unexplained: np.ndarray
+                         ) -> tuple[np.ndarray, str]:
+        """The CNN's labels of the points with `known` kept, the unexplained points left out
+        (and unlabeled); (labels (N,), method).
+        """
+        cfg = self.config
+        n = len(pts)
+        if not unexplained.any():
+            res = self.label_fn(pts, method=cfg.method, side=self.side, known=known)
+            return _as_labels(res.labels, n, self.n_labels), res.method
+        keep = np.flatnonzero(~unexplained)
+        res = self.label_fn(pts[keep], method=cfg.method, side=self.side, known=known[keep])
+        labels = np.full(n, -1, dtype=np.int64)
+        labels[keep] = _as_labels(res.labels, len(keep), self.n_labels)
+        return labels, res.method
 
     def _shape_snapshot(self) -> tuple[np.ndarray, np.ndarray]:
         """Shape weights (every SHAPE_REFRESH frames: spreads drift slowly), current means."""
@@ -525,6 +576,8 @@ class HandTracker:
                 d = _pairwise(pts[c])
                 if cfg.shape_weight_mm2 > 0:
                     c, d = self._swap_search(w, mu, c, d, cost[r], gate2)
+                    if len(c) < len(pts):
+                        c, d = self._unmatched_search(w, mu, c, d, cost[r], gate2, pts)
                 if cfg.suspect_z2 > 0:
                     sure = _shape_z2(w, mu, d) <= cfg.suspect_z2
                     released[c[~sure]] = labs[~sure]
@@ -576,6 +629,39 @@ class HandTracker:
             perm = np.arange(k)
             perm[i], perm[j] = j, i
             d = d[perm][:, perm]
+        return cols, d
+
+    def _unmatched_search(
+        self, w: np.ndarray, mu: np.ndarray, cols: np.ndarray, d: np.ndarray,
+        cost_rows: np.ndarray, gate2: float, pts: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Give a label an unmatched point instead of its own where the learnt shape says that
+        fits better: a ghost nearer the prediction than the marker. Arguments as for
+        ``_swap_search``, pts (N, 3) mm; the same cost (prediction + weighted shape), up to
+        two moves. Returns the new cols and d.
+        """
+        cfg = self.config
+        cols = cols.copy()
+        for _ in range(2):
+            free = np.setdiff1d(np.arange(len(pts)), cols)
+            pc = cost_rows[:, free]  # (K, U): label a to unmatched point u
+            d_pred = pc - cost_rows[np.arange(len(cols)), cols][:, None]
+            ok = (d_pred < cfg.swap_margin_mm2) & (pc <= gate2)
+            if not ok.any():
+                break
+            du = cdist(pts[free], pts[cols])  # (U, K)
+            row_err = (w * (d - mu) ** 2).sum(axis=1)  # (K,)
+            # label a moved to point u: sum_k w[a, k] (du[u, k] - mu[a, k])^2 (w[a, a] = 0)
+            moved = np.einsum("ak,uak->au", w, (du[:, None, :] - mu[None, :, :]) ** 2)
+            total = np.where(ok, d_pred + cfg.shape_weight_mm2 * (moved - row_err[:, None]),
+                             np.inf)
+            a, u = np.unravel_index(int(np.argmin(total)), total.shape)
+            if not total[a, u] < 0:
+                break
+            cols[a] = free[u]
+            d = d.copy()
+            d[a] = d[:, a] = du[u]
+            d[a, a] = 0.0
         return cols, d
 
     def _accept(

@@ -424,7 +424,100 @@ def test_a_model_too_far_from_the_reappearing_markers_leaves_them_to_the_cnn(
     assert back.cnn_calls == 1 and np.array_equal(back.labels, truth)
 
 
-@pytest.mark.parametrize("kwargs", [{"reacquire_ratio": 0.5}, {"reacquire_gate_mm": -1.0}])
+def far_ghost(frame, mm=70.0):
+    """(1, 3) mm: a point `mm` off the hand's centroid along its thinnest axis (off the palm
+    or the back of the hand), more than 40 mm from every marker.
+    """
+    pts = frame[np.isfinite(frame[:, 0])]
+    centre = pts.mean(axis=0)
+    normal = np.linalg.eigh(np.cov((pts - centre).T))[1][:, 0]
+    ghost = max((centre + s * mm * normal for s in (1.0, -1.0)),
+                key=lambda g: np.linalg.norm(pts - g, axis=1).min())
+    assert np.linalg.norm(pts - ghost, axis=1).min() > 40.0
+    return ghost[None]
+
+
+def track_with_model(model, labeler, frames, ghosts, rng, config=None):
+    """Track frames (ghosts: {frame: (G, 3) mm}) with the model; [(result, truth)]."""
+    tracker = HandTracker(labeler.label, "right", 19, config, check=model.check,
+                          model_markers=model.model_markers)
+    out = []
+    for f, frame in enumerate(frames):
+        model.frame = f
+        pts, truth = cloud(frame, rng, ghosts.get(f))
+        labeler.truth, labeler.points = truth, pts
+        out.append((tracker.update(pts, f * DT_NS), truth))
+    return out
+
+
+def test_a_point_the_hand_model_cannot_explain_waits_until_it_persists(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][:40].copy()
+    frames[20:35, [3, 6, 9]] = np.nan  # hidden: the ghost could be one of them
+    flicker = {25: far_ghost(demo_frames["right"][25])}
+    steady = {f: far_ghost(demo_frames["right"][25]) for f in (25, 26, 27)}
+    for ghosts in (flicker, steady):
+        results = track_with_model(TruthModel(demo_frames["right"][:40]), truth_labeler,
+                                   frames, ghosts, np.random.default_rng(5))
+        assert all(np.array_equal(r.labels, t) for r, t in results)
+        assert results[25][0].cnn_calls == 0  # new and unexplained: left out
+    assert [r.cnn_calls for r, _ in results[25:28]] == [0, 1, 0]  # asked once it persists
+
+    results = track_with_model(TruthModel(demo_frames["right"][:40]), truth_labeler, frames,
+                               flicker, np.random.default_rng(5),
+                               TrackerConfig(ghost_model_mm=0.0))
+    assert results[25][0].cnn_calls == 1  # the test off: the CNN is asked at once
+
+
+def test_the_cnn_relabels_what_the_model_cannot_place_without_the_unexplained_points(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][:40].copy()
+    frames[20:30, [3, 6]] = np.nan
+    model = TruthModel(demo_frames["right"][:40])
+    model.frames = model.frames.copy()
+    model.frames[:, 3] += 12.0  # the thumb tip's place 15-25 mm off: the CNN decides
+    results = track_with_model(model, truth_labeler, frames,
+                               {30: far_ghost(demo_frames["right"][30])},
+                               np.random.default_rng(6))
+    back, truth = results[30]
+    assert np.array_equal(back.labels, truth)
+    assert back.cnn_calls == 1 and back.relabeled == 1  # index tip re-acquired from the model
+    _, _, known = truth_labeler.calls[-1]
+    assert len(known) == len(truth) - 1  # the ghost was not shown to the CNN
+    assert (known >= 0).sum() == len(truth) - 2  # all but the thumb tip known
+
+
+def test_a_ghost_nearer_the_prediction_than_its_marker_loses_to_the_learnt_shape(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][:80]
+    pred = 2 * frames[1:-1] - frames[:-2]  # constant velocity: pred[t - 2] is frame t's
+    err = np.linalg.norm(frames[2:] - pred, axis=2)
+    err[:40] = 0.0  # leave the shape time to learn
+    err[:, [16, 17, 18]] = 0.0  # not a triad marker
+    t, label = np.unravel_index(int(np.argmax(err)), err.shape)
+    t += 2
+    assert err[t - 2, label] > 5.0
+    real, p = frames[t, label], pred[t - 2, label]
+    ghosts = {t: (p - 0.5 * (real - p))[None]}  # half as far from the prediction, other side
+
+    def result(config):
+        tracker = HandTracker(truth_labeler.label, "right", 19, config)
+        _, results = run(tracker, truth_labeler, frames[: t + 1], np.random.default_rng(7),
+                         ghosts=[ghosts.get(f) for f in range(t + 1)])
+        return results[t]
+
+    good = result(TrackerConfig())
+    assert np.allclose(good.markers_mm[label], real)
+    assert good.cnn_calls == 0  # settled in tracking
+    fooled = result(TrackerConfig(shape_weight_mm2=0.0, suspect_z2=0.0))  # prediction alone
+    assert not np.allclose(fooled.markers_mm[label], real)
+
+
+@pytest.mark.parametrize("kwargs", [{"reacquire_ratio": 0.5}, {"reacquire_gate_mm": -1.0},
+                                    {"ghost_model_mm": -1.0}, {"ghost_persist_mm": -1.0}])
 def test_bad_reacquire_settings_are_rejected(kwargs):
     with pytest.raises(TrackerConfigError):
         TrackerConfig(**kwargs)
