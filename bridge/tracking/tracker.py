@@ -492,7 +492,9 @@ class HandTracker:
         cfg = self.config
         has = carried >= 0
         model = self._model_mm + np.median(pts[has] - self._pos[carried[has]], axis=0)
-        free = np.setdiff1d(np.flatnonzero(np.isfinite(model[:, 0])), carried[has])
+        placed = np.isfinite(model[:, 0])
+        placed[carried[has]] = False
+        free = np.flatnonzero(placed)
         idx = np.flatnonzero(pending)
         out, rest = carried.copy(), pending.copy()
         unexplained = np.zeros(len(pts), dtype=bool)
@@ -643,21 +645,23 @@ class HandTracker:
         cfg = self.config
         cols = cols.copy()
         for _ in range(2):
-            free = np.setdiff1d(np.arange(len(pts)), cols)
+            unmatched = np.ones(len(pts), dtype=bool)
+            unmatched[cols] = False
+            free = np.flatnonzero(unmatched)
             pc = cost_rows[:, free]  # (K, U): label a to unmatched point u
             d_pred = pc - cost_rows[np.arange(len(cols)), cols][:, None]
-            ok = (d_pred < cfg.swap_margin_mm2) & (pc <= gate2)
-            if not ok.any():
+            aa, uu = np.nonzero((d_pred < cfg.swap_margin_mm2) & (pc <= gate2))
+            if not len(aa):
                 break
             du = cdist(pts[free], pts[cols])  # (U, K)
-            row_err = (w * (d - mu) ** 2).sum(axis=1)  # (K,)
+            row_err = (w[aa] * (d[aa] - mu[aa]) ** 2).sum(axis=1)
             # label a moved to point u: sum_k w[a, k] (du[u, k] - mu[a, k])^2 (w[a, a] = 0)
-            moved = np.einsum("ak,uak->au", w, (du[:, None, :] - mu[None, :, :]) ** 2)
-            total = np.where(ok, d_pred + cfg.shape_weight_mm2 * (moved - row_err[:, None]),
-                             np.inf)
-            a, u = np.unravel_index(int(np.argmin(total)), total.shape)
-            if not total[a, u] < 0:
+            moved = (w[aa] * (du[uu] - mu[aa]) ** 2).sum(axis=1)
+            total = d_pred[aa, uu] + cfg.shape_weight_mm2 * (moved - row_err)
+            best = int(np.argmin(total))
+            if not total[best] < 0:
                 break
+            a, u = int(aa[best]), int(uu[best])
             cols[a] = free[u]
             d = d.copy()
             d[a] = d[:, a] = du[u]
