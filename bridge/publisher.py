@@ -21,7 +21,7 @@ now instead of sending the backlog in a burst; ``PublishStats.restarts`` counts 
 Command line::
 
     handbridge publish [zenoh flags] [--source-id ID] [--rate HZ] [--loop] [--occlusion-bursts]
-                       [--ghosts G] [--seed S] [--truth] [--frames N]
+                       [--ghosts G] [--ghost-life N] [--seed S] [--truth] [--frames N]
                        [--block] [--wait-for-subscriber S] FILE [FILE2]
     handbridge publish [zenoh flags] --natnet SERVER [--natnet-local IP] [--natnet-unicast]
 """
@@ -228,6 +228,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="new bursts per second per hand (default 3)",
     )
     parser.add_argument("--ghosts", type=int, default=0, metavar="G", help="ghost points per frame")
+    parser.add_argument(
+        "--ghost-life",
+        type=int,
+        default=1,
+        metavar="N",
+        help="each ghost lasts 1-N frames, following its marker or in place (default 1: new "
+        "every frame)",
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of shuffles, bursts, ghosts")
     parser.add_argument(
         "--truth",
@@ -269,6 +277,7 @@ def _source(args: argparse.Namespace) -> MarkerSource:
         occlusion_bursts=args.occlusion_bursts,
         occlusion_rate_hz=args.occlusion_rate,
         ghosts=args.ghosts,
+        ghost_life_frames=args.ghost_life,
         seed=args.seed,
     )
     return ReplaySource.from_paths(args.files, config)

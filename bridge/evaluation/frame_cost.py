@@ -3,7 +3,8 @@
 ::
 
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
-                                           [--ghosts G] [--data DIR ... --calibration FILE]
+                                           [--ghosts G] [--ghost-life N]
+                                           [--data DIR ... --calibration FILE]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
 shipped models and each hand's shipped IK calibration, the way the service's worker does
@@ -49,7 +50,8 @@ def _sides(hands: int) -> tuple[str, ...]:
     return ("left", "right") if hands == 2 else ("right",)
 
 
-def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0) -> dict[str, np.ndarray]:
+def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
+            ghost_life: int = 1) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
     whether every marker was labeled right: the demo recording, looped to `frames` frames.
     """
@@ -59,12 +61,12 @@ def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0) -> dict[str,
     calibrations = {s: str(p) for s, p in demo_calibrations(sides).items()}
     source = ReplaySource.from_paths(demo_recordings(sides),
                                      ReplayConfig(loop=True, occlusion_bursts=bursts,
-                                                  ghosts=ghosts))
+                                                  ghosts=ghosts, ghost_life_frames=ghost_life))
     return _replay(_pipeline(sides, calibrations, Labeler.from_models().label), source, frames)
 
 
 def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts: bool,
-                       ghosts: int = 0) -> dict[str, np.ndarray]:
+                       ghosts: int = 0, ghost_life: int = 1) -> dict[str, np.ndarray]:
     """``measure`` over each group of recordings (one file per hand, sides from the names),
     each replayed once through a fresh Pipeline, the results concatenated.
     """
@@ -79,7 +81,8 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
         sides = tuple(side_from_name(p.name) or "right" for p in paths)
         calibrations = {s: calibration for s in sides} if calibration else {}
         source = ReplaySource.from_paths(paths, ReplayConfig(occlusion_bursts=bursts,
-                                                             ghosts=ghosts))
+                                                             ghosts=ghosts,
+                                                             ghost_life_frames=ghost_life))
         parts.append(_replay(_pipeline(sides, calibrations, label), source, None))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
@@ -138,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--hands", type=int, choices=[1, 2], default=2)
     p.add_argument("--occlusion-bursts", action="store_true")
     p.add_argument("--ghosts", type=int, default=0, help="ghost points a frame (the publisher's)")
+    p.add_argument("--ghost-life", type=int, default=1, metavar="N",
+                   help="each ghost lasts 1-N frames (the publisher's --ghost-life)")
     p.add_argument("--data", nargs="+", metavar="DIR",
                    help="replay these folders' left/right recordings instead of the demo's")
     p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
@@ -150,9 +155,11 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"no {'left/right pairs' if args.hands == 2 else 'right hands'} in "
                     f"{args.data}")
         print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
-        r = measure_recordings(groups, args.calibration, args.occlusion_bursts, args.ghosts)
+        r = measure_recordings(groups, args.calibration, args.occlusion_bursts, args.ghosts,
+                               args.ghost_life)
     else:
-        r = measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts)
+        r = measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
+                    args.ghost_life)
     skip = 10  # the first frames build caches
     for name, sel in (("tracking", ~r["cnn"]), ("with CNN", r["cnn"])):
         sel = sel.copy()

@@ -15,8 +15,12 @@ shorter recording; ``loop`` restarts both.
 Occlusion bursts: per hand and frame, a burst starts with probability
 ``occlusion_rate_hz / rate_hz``; it hides one random visible marker for a uniform 5-60 frames
 (``burst_frames``). Ghosts: ``bridge.labeling.corruption.ghosts`` (half near real markers,
-half in the bounding box). Everything random comes from one ``np.random.Generator`` seeded
-with ``seed``, created afresh by each ``iter()``: two iterations yield the same frames.
+half in the bounding box), new every frame; with ``ghost_life_frames`` N > 1 each ghost lives
+a uniform 1-N frames instead, a near one at a fixed offset from its marker (a reflection on
+the glove, following the hand; it stays while its marker is occluded), a far one at a fixed
+place (a reflection in the room), and a new one is drawn when it dies. Everything random
+comes from one ``np.random.Generator`` seeded with ``seed``, created afresh by each
+``iter()``: two iterations yield the same frames.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ class ReplayConfig:
     occlusion_rate_hz: float = 3.0
     burst_frames: tuple[int, int] = (5, 60)
     ghosts: int = 0
+    ghost_life_frames: int = 1
     seed: int = 0
     hand_separation_mm: float = 250.0
 
@@ -52,6 +57,9 @@ class ReplayConfig:
         lo, hi = self.burst_frames
         if not 1 <= lo <= hi:
             raise SourceError(f"burst_frames must be 1 <= min <= max, got {self.burst_frames}")
+        if not (isinstance(self.ghost_life_frames, int) and self.ghost_life_frames >= 1):
+            raise SourceError(
+                f"ghost_life_frames must be an integer >= 1, got {self.ghost_life_frames!r}")
         if self.occlusion_rate_hz < 0 or self.ghosts < 0 or self.hand_separation_mm < 0:
             raise SourceError(
                 f"occlusion_rate_hz ({self.occlusion_rate_hz}), ghosts ({self.ghosts}) and "
@@ -130,6 +138,8 @@ class ReplaySource:
         hidden = np.zeros((len(self.hands), n_markers), dtype=np.int64)
         p_burst = cfg.occlusion_rate_hz / self.rate_hz if cfg.occlusion_bursts else 0.0
         period_ns = 1e9 / self.rate_hz
+        lasting = (_LastingGhosts(cfg.ghosts, cfg.ghost_life_frames, self.hands)
+                   if cfg.ghosts and cfg.ghost_life_frames > 1 else None)
         count = 0
         while True:
             for f in range(self.n_frames):
@@ -146,7 +156,9 @@ class ReplaySource:
                     labels.append(idx)
                     hand.append(np.full(len(idx), h))
                 hidden[hidden > 0] -= 1
-                yield self._frame(pts, labels, hand, count, int(round(count * period_ns)), rng)
+                extra = lasting.points(f, pts, labels, hand, rng) if lasting else None
+                yield self._frame(pts, labels, hand, count, int(round(count * period_ns)), rng,
+                                  extra)
                 count += 1
             if not cfg.loop or self.n_frames == 0:
                 return
@@ -159,14 +171,14 @@ class ReplaySource:
         number: int,
         stamp_ns: int,
         rng: np.random.Generator,
+        extra: np.ndarray | None = None,
     ) -> SourceFrame:
+        """One frame of the hands' points plus ghosts: `extra` (G, 3) mm, or new ones."""
         points = np.concatenate(pts)
         g = self.config.ghosts
         if g:
-            # imported here: bridge.labeling's package imports ONNX Runtime (~1 s)
-            from ..labeling.corruption import ghosts as make_ghosts
-
-            extra = make_ghosts(points, g, rng)
+            if extra is None:
+                extra = _new_ghosts(points, g, rng)
             points = np.concatenate([points, extra])
             labels.append(np.full(len(extra), -1))
             hand.append(np.full(len(extra), -1))
@@ -179,3 +191,64 @@ class ReplaySource:
 
     def close(self) -> None:
         """Nothing to release."""
+
+
+def _new_ghosts(points: np.ndarray, g: int, rng: np.random.Generator) -> np.ndarray:
+    """``bridge.labeling.corruption.ghosts`` (imported here: bridge.labeling's package imports
+    ONNX Runtime, about 1 s).
+    """
+    from ..labeling.corruption import ghosts
+
+    return ghosts(points, g, rng)
+
+
+class _LastingGhosts:
+    """Ghosts that live a uniform 1-`life` frames each (see the module docstring): the first
+    half (rounded up) near a marker, the others at a place in the hands' bounding box grown by
+    20 mm, as ``corruption.ghosts`` draws them. Positions in mm.
+    """
+
+    def __init__(self, g: int, life: int, hands: list[np.ndarray]) -> None:
+        from ..labeling.corruption import GHOST_NEAR_MM
+
+        self.near_mm = GHOST_NEAR_MM
+        self.n_near = (g + 1) // 2
+        self.life = life
+        self.hands = hands  # (F, M, 3) mm per hand, the recordings' positions
+        self.left = np.zeros(g, dtype=np.int64)  # frames each ghost has left
+        self.anchor = np.zeros((g, 2), dtype=np.int64)  # near ghosts: (hand, marker)
+        self.offset = np.zeros((g, 3))  # near: from its marker; far: the place itself
+
+    def points(self, f: int, pts: list[np.ndarray], labels: list[np.ndarray],
+               hand: list[np.ndarray], rng: np.random.Generator) -> np.ndarray:
+        """(G, 3) mm: the ghosts of recording frame f, given the frame's visible points of
+        every hand (`pts`) with their marker (`labels`) and hand (`hand`) indices.
+        """
+        seen = np.concatenate(pts)
+        marker, which = np.concatenate(labels), np.concatenate(hand)
+        out = np.empty((len(self.left), 3))
+        for k in range(len(self.left)):
+            if k < self.n_near and self.left[k] > 0:
+                h, m = self.anchor[k]
+                if not np.isfinite(self.hands[h][f, m]).all():
+                    self.left[k] = 0  # its marker is not in the recording here
+            if self.left[k] <= 0 and len(seen):
+                self._draw(k, seen, marker, which, rng)
+            if k < self.n_near:
+                h, m = self.anchor[k]
+                out[k] = self.hands[h][f, m] + self.offset[k]
+            else:
+                out[k] = self.offset[k]
+            self.left[k] -= 1
+        return out
+
+    def _draw(self, k: int, seen: np.ndarray, marker: np.ndarray, which: np.ndarray,
+              rng: np.random.Generator) -> None:
+        self.left[k] = rng.integers(1, self.life + 1)
+        if k < self.n_near:
+            i = rng.integers(len(seen))
+            direction = rng.normal(size=3)
+            self.anchor[k] = which[i], marker[i]
+            self.offset[k] = direction / np.linalg.norm(direction) * rng.uniform(*self.near_mm)
+        else:
+            self.offset[k] = rng.uniform(seen.min(axis=0) - 20.0, seen.max(axis=0) + 20.0)

@@ -80,6 +80,32 @@ def test_ghosts_are_labeled_minus_one() -> None:
     assert (f.truth_labels == -1).sum() == 3 and (f.truth_hand[f.truth_labels == -1] == -1).all()
 
 
+def test_lasting_ghosts_follow_their_marker_or_keep_their_place() -> None:
+    rec = load_recording(RIGHT)
+    cfg = ReplayConfig(ghosts=2, ghost_life_frames=40, shuffle=False, seed=3)
+    frames = list(ReplaySource([rec], cfg))
+    near = np.array([f.points_mm[-2] for f in frames])  # unshuffled: the near ghost, then far
+    far = np.array([f.points_mm[-1] for f in frames])
+    assert all((f.truth_labels[-2:] == -1).all() for f in frames)
+    truth = rec.in_markerset(default_markerset())
+
+    def runs(same):  # lengths of the runs of frames where `same` holds frame to frame
+        edges = np.flatnonzero(np.concatenate([[True], ~same, [True]]))
+        return np.diff(edges)
+
+    far_runs = runs((far[1:] == far[:-1]).all(axis=1))
+    offsets = near[:, None, :] - truth  # (F, M, 3): the near ghost from every marker
+    kept = np.isclose(offsets[1:], offsets[:-1], atol=1e-9).all(axis=2).any(axis=1)
+    near_runs = runs(kept)
+    for r in (far_runs, near_runs):
+        assert r.max() <= 40 and r.mean() > 5  # they last, and not longer than their life
+    dist = np.linalg.norm(offsets, axis=2).min(axis=1)
+    assert (dist >= 4.0 - 1e-9).all() and (dist <= 25.0 + 1e-9).all()
+    one = list(ReplaySource([rec], ReplayConfig(ghosts=2, shuffle=False, seed=3)))
+    assert runs((np.array([f.points_mm[-1] for f in one])[1:] ==
+                 np.array([f.points_mm[-1] for f in one])[:-1]).all(axis=1)).max() == 1
+
+
 def test_occlusion_bursts_last_5_to_60_frames() -> None:
     rec = load_recording(RIGHT)
     long = Recording(np.tile(rec.frames, (60, 1, 1)), rec.names, 120.0, side="right")  # 480
@@ -124,6 +150,7 @@ def test_loop_keeps_counting() -> None:
          "different frame rates"),
         (lambda r: ReplayConfig(burst_frames=(10, 5)), "burst_frames"),
         (lambda r: ReplayConfig(ghosts=-1), "must be >= 0"),
+        (lambda r: ReplayConfig(ghost_life_frames=0), "ghost_life_frames"),
     ],
 )  # fmt: skip
 def test_bad_setups(make, match: str) -> None:
