@@ -2,7 +2,7 @@
 
 Every frame, each label seen in the previous frame is predicted forward at constant velocity and
 matched to the new points by a minimum-cost assignment (squared distance, mm^2) within a gate
-(mm). A short local search then swaps pairs of matched labels, or gives a label an unmatched
+(mm), where a label may also stay unmatched at the gate's cost. A short local search then swaps pairs of matched labels, or gives a label an unmatched
 point instead of its own (a ghost nearer the prediction than the marker), where the prediction
 alone is ambiguous and the hand's learnt shape (running mean and spread of the distances between
 markers, mm) says the other labeling fits better. Points left unmatched (markers that reappear
@@ -67,7 +67,8 @@ cost ranks labelings that all fail (e.g. the IK residual, mm): the cheapest is r
 class TrackerConfig:
     """Settings of one hand's tracker (lengths in mm, times in seconds).
 
-    gate_mm: largest distance between a label's predicted position and the point it keeps.
+    gate_mm: largest distance between a label's predicted position and the point it keeps,
+    and the cost (squared) of leaving a label unmatched in the assignment.
     min_tracked: fewer carried labels than this and the hand counts as lost (full relabel).
     max_gap_s: a longer time between frames also counts as lost (the hand may have moved).
     method / retry_method: CNN methods for relabeling and for the retry after a failed check
@@ -566,8 +567,10 @@ class HandTracker:
         cost = _sq_dist(pred, pts)
         gate2 = cfg.gate_mm * cfg.gate_mm
         gated = np.where(cost <= gate2, cost, _BIG)
-        r, c = linear_sum_assignment(gated)
-        keep = gated[r, c] < _BIG
+        # each label may also stay unmatched, at the cost of the gate: no chain of shifted
+        # labels to give every label a point (a marker hidden next to a ghost)
+        r, c = linear_sum_assignment(np.hstack([gated, _missing(len(rows), gate2)]))
+        keep = c < len(pts)
         r, c = r[keep], c[keep]
         released = np.full(len(pts), -1, dtype=np.int64)
         if len(r) >= 2:
@@ -696,6 +699,15 @@ class HandTracker:
 
 _PERMUTATIONS = {k: list(permutations(range(k)))[1:] for k in range(2, 5)}
 """Every non-identity permutation of k items."""
+
+
+@cache
+def _missing(k: int, cost: float) -> np.ndarray:
+    """(k, k), read-only: the cost of leaving label i unmatched on the diagonal, _BIG elsewhere."""
+    out = np.full((k, k), _BIG)
+    np.fill_diagonal(out, cost)
+    out.flags.writeable = False
+    return out
 
 
 @cache

@@ -489,6 +489,21 @@ def test_the_cnn_relabels_what_the_model_cannot_place_without_the_unexplained_po
     assert (known >= 0).sum() == len(truth) - 2  # all but the thumb tip known
 
 
+def test_a_hidden_marker_next_to_a_ghost_stays_unmatched_rather_than_shift_every_label(
+    truth_labeler
+):
+    line = np.array([[20.0 * i, 0.0, 0.0] for i in range(6)])  # six markers 20 mm apart
+    tracker = HandTracker(truth_labeler.label, "right", 6, TrackerConfig(min_tracked=3))
+    for f in range(3):
+        truth_labeler.truth = np.arange(6)
+        tracker.update(line, f * DT_NS)
+    pts = np.concatenate([line[:5], [[-15.0, 0.0, 0.0]]])  # the last hidden, a ghost first
+    truth_labeler.truth = np.array([0, 1, 2, 3, 4, -1])
+    res = tracker.update(pts, 3 * DT_NS)
+    # shifting every label one place (all within the 35 mm gate) would give each a point
+    assert res.labels.tolist() == [0, 1, 2, 3, 4, -1]
+
+
 def test_a_ghost_nearer_the_prediction_than_its_marker_loses_to_the_learnt_shape(
     truth_labeler, demo_frames
 ):
