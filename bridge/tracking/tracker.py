@@ -2,20 +2,22 @@
 
 Every frame, each label seen in the previous frame is predicted forward at constant velocity and
 matched to the new points by a minimum-cost assignment (squared distance, mm^2) within a gate
-(mm), where a label may also stay unmatched at the gate's cost. A short local search then swaps pairs of matched labels, or gives a label an unmatched
-point instead of its own (a ghost nearer the prediction than the marker), where the prediction
-alone is ambiguous and the hand's learnt shape (running mean and spread of the distances between
-markers, mm) says the other labeling fits better. Points left unmatched (markers that reappear
-or are new) are re-acquired from the last solved hand model where it puts a free label near
-them; a new point far from every free label's modelled place is left out until it persists (a
-ghost of one frame costs no CNN call); the rest go to the labeler with the carried labels as
-``known``; a hand with too few carried labels,
-a long time gap, or a labeling that fails the plausibility check is labeled from scratch (and
-one that jumped is reset by ``SceneTracker`` first), first with the configured method and then
-with the retry method ("multi"). A from-scratch labeling identical to the rejected tracked one
-is accepted: two independent labelings agreeing outvote the check; so is one that agrees with it
-on every label but those the shape test doubted. Positions are millimetres in the tracker's
-right-handed frame; times nanoseconds.
+(mm), where a label may also stay unmatched at the gate's cost. A short local search then
+swaps pairs of matched labels, or gives a label an unmatched point instead of its own (a ghost
+nearer the prediction than the marker), where the prediction alone is ambiguous and the hand's
+learnt shape (running mean and spread of the distances between markers, mm) says the other
+labeling fits better. Points left unmatched (markers that reappear or are new) are re-acquired
+from the last solved hand model where it puts a free label near them; a new point far from
+every free label's modelled place is left out until it persists (a ghost of one frame costs no
+CNN call); the rest go to the labeler with the carried labels as ``known``; a hand with too
+few carried labels, a long time gap, or a labeling that fails the plausibility check is labeled
+from scratch (and one that jumped is reset by ``SceneTracker`` first), first with the
+configured method and then with the retry method ("multi"). A from-scratch labeling identical
+to the rejected tracked one is accepted: two independent labelings agreeing outvote the check;
+so is one that agrees with it on every label but those the shape test doubted. When every
+labeling fails, the cheapest is tried without its worst-fitting points, then the CNN once more
+without the worst one. Positions are millimetres in the tracker's right-handed frame; times
+nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -122,6 +124,12 @@ class TrackerConfig:
     for a hidden marker), before the frame counts as implausible (demo replay with bursts and
     the publisher's 2 ghosts a frame, 2400 frames: 66.2 -> 68.4 % right; 4: 67.7 %; no change
     without ghosts).
+    relabel_without_worst: when that fails too, the CNN labels the points once more from
+    scratch without the worst-fitting one (a ghost next to a hidden marker makes the CNN shift
+    the labels around it, which dropping a point does not mend; one more CNN call in a frame
+    that would be implausible). Demo replay, 2400 two-hand frames with bursts and 2 ghosts
+    lasting up to 60 frames: 78.4 -> 80.7 % right; new every frame 90.54 -> 90.58 %; without
+    ghosts 99.33 % either way.
     """
 
     gate_mm: float = 35.0
@@ -142,6 +150,7 @@ class TrackerConfig:
     reacquire_gate_mm: float = 15.0
     reacquire_ratio: float = 1.5
     drop_worst: int = 2
+    relabel_without_worst: bool = True
     ghost_model_mm: float = 25.0
     ghost_persist_mm: float = 20.0
 
@@ -158,6 +167,9 @@ class TrackerConfig:
                      "ghost_model_mm", "ghost_persist_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not isinstance(self.relabel_without_worst, bool):
+            raise TrackerConfigError(
+                f"relabel_without_worst must be true or false, got {self.relabel_without_worst!r}")
         if not isinstance(self.drop_worst, int) or not 0 <= self.drop_worst <= 4:
             raise TrackerConfigError(
                 f"drop_worst must be an integer in [0, 4], got {self.drop_worst!r}")
@@ -420,6 +432,9 @@ class HandTracker:
                                "too_few_markers", "tracking", 0, calls, None)
         _, labels, method, payload = best
         kept = self._without_worst(labels, pts, payload)
+        if kept is None and cfg.relabel_without_worst and n > cfg.min_points:
+            kept, called = self._relabel_without_worst(labels, pts, payload)
+            calls += called
         if kept is not None:
             labels, payload = kept
             return self._accept(pts, t_ns, labels, "relabeled", method, int((labels >= 0).sum()),
@@ -450,6 +465,25 @@ class HandTracker:
             if ok:
                 return labels, payload
         return None
+
+    def _relabel_without_worst(self, labels: np.ndarray, pts: np.ndarray, payload: Any
+                               ) -> tuple[tuple[np.ndarray, Any] | None, bool]:
+        """A relabel from scratch without the rejected labeling's worst-fitting point (a ghost
+        next to a hidden marker shifts the CNN's labels around it): (its labels and payload if
+        it passes the check, else None; whether the CNN was called).
+        """
+        if self.marker_errors is None or payload is None:
+            return None, False
+        err = np.asarray(self.marker_errors(payload), dtype=float)
+        idx = np.flatnonzero(labels >= 0)
+        if len(idx) <= self.config.min_tracked or err.shape != (self.n_labels,):
+            return None, False
+        keep = np.flatnonzero(np.arange(len(pts)) != idx[np.argmax(err[labels[idx]])])
+        res = self.label_fn(pts[keep], method=self.config.method, side=self.side, known=None)
+        out = np.full(len(pts), -1, dtype=np.int64)
+        out[keep] = _as_labels(res.labels, len(keep), self.n_labels)
+        ok, _, payload = self._check(out, pts)
+        return ((out, payload) if ok else None), True
 
     def _anchored(self, labels: np.ndarray) -> np.ndarray | None:
         """The labeling with only the anchor labels kept (-1 elsewhere), or None when none is

@@ -267,7 +267,8 @@ def test_a_ghost_every_labeling_takes_is_dropped_instead_of_an_implausible_frame
     acc, results = run(tracker, truth_labeler, frame[None], np.random.default_rng(14),
                        ghosts=[ghost])
     assert acc == 1.0 and results[0].state == "relabeled"  # the ghost left unlabeled
-    no_drop = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(drop_worst=0),
+    no_drop = HandTracker(truth_labeler.label, "right", 19,
+                          TrackerConfig(drop_worst=0, relabel_without_worst=False),
                           check=check, marker_errors=lambda err: err)
     _, results = run(no_drop, truth_labeler, frame[None], np.random.default_rng(14),
                      ghosts=[ghost])
@@ -504,6 +505,32 @@ def test_a_hidden_marker_next_to_a_ghost_stays_unmatched_rather_than_shift_every
     assert res.labels.tolist() == [0, 1, 2, 3, 4, -1]
 
 
+def test_a_labeling_shifted_by_a_ghost_is_relabeled_without_the_worst_point(truth_labeler):
+    line = np.array([[20.0 * i, 0.0, 0.0] for i in range(6)])  # six markers 20 mm apart
+    ghost = np.array([-40.0, 0.0, 0.0])
+    pts = np.concatenate([line[:5], [ghost]])  # the last marker hidden
+    truth_labeler.truth = np.array([0, 1, 2, 3, 4, -1])
+    # with the ghost among its points the CNN shifts every label by one along the line
+    truth_labeler.wrong = lambda labels, method: (np.array([1, 2, 3, 4, 5, 0])
+                                                  if len(labels) == 6 else labels)
+    truth_labeler.points = pts
+
+    def check(markers):  # right when every labeled marker is where it is
+        err = np.where(np.isfinite(markers[:, 0]),
+                       np.linalg.norm(np.nan_to_num(markers - line), axis=1), 0.0)
+        return bool((err < 1.0).all()), float(err.sum()), err
+
+    def first_frame(config):
+        tracker = HandTracker(truth_labeler.label, "right", 6, config, check=check,
+                              marker_errors=lambda err: err)
+        return tracker.update(pts, 0)
+
+    res = first_frame(TrackerConfig(min_tracked=3))
+    assert res.state == "relabeled" and res.labels.tolist() == [0, 1, 2, 3, 4, -1]
+    off = first_frame(TrackerConfig(min_tracked=3, relabel_without_worst=False))
+    assert off.state == "implausible"  # dropping points from the shifted labeling mends nothing
+
+
 def test_a_ghost_nearer_the_prediction_than_its_marker_loses_to_the_learnt_shape(
     truth_labeler, demo_frames
 ):
@@ -532,7 +559,8 @@ def test_a_ghost_nearer_the_prediction_than_its_marker_loses_to_the_learnt_shape
 
 
 @pytest.mark.parametrize("kwargs", [{"reacquire_ratio": 0.5}, {"reacquire_gate_mm": -1.0},
-                                    {"ghost_model_mm": -1.0}, {"ghost_persist_mm": -1.0}])
+                                    {"ghost_model_mm": -1.0}, {"ghost_persist_mm": -1.0},
+                                    {"relabel_without_worst": 1}])
 def test_bad_reacquire_settings_are_rejected(kwargs):
     with pytest.raises(TrackerConfigError):
         TrackerConfig(**kwargs)
