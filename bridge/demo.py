@@ -5,9 +5,11 @@ through a bridge (``handbridge serve`` as a child process) on a free 127.0.0.1 p
 shipped models and each hand's IK calibration, and shows a terminal view
 twice a second: rate, end-to-end and bridge latency, labeling accuracy against the replayed
 ground truth, and each hand's state. ``--seconds N`` ends it after N seconds with a summary
-(default 20; 0 runs until Ctrl-C). ``--view`` adds a live 3D view of the poses in a window
-and ``--view-png FILE`` draws the last pose frame into a PNG at the end (``bridge.viewer``,
-matplotlib: the ``plots`` extra). Nothing else needs to run, nothing leaves the machine.
+(default 20; 0 runs until Ctrl-C). ``--ghosts G`` adds the publisher's ghost points (new every
+frame, or lasting 1-N frames with ``--ghost-life N``). ``--view`` adds a live 3D view of the
+poses in a window and ``--view-png FILE`` draws the last pose frame into a PNG at the end
+(``bridge.viewer``, matplotlib: the ``plots`` extra). Nothing else needs to run, nothing
+leaves the machine.
 """
 
 from __future__ import annotations
@@ -75,9 +77,11 @@ def _stop_bridge(proc: subprocess.Popen) -> None:
 
 def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
              out: IO[str] = sys.stdout, view: bool = False,
-             view_png: str | None = None) -> MonitorSummary:
+             view_png: str | None = None, ghosts: int = 0,
+             ghost_life: int = 1) -> MonitorSummary:
     """Run the demo for `seconds` (0: until Ctrl-C); returns the final summary. view: a live
-    3D window of the poses; view_png: the last pose frame drawn into this PNG file.
+    3D window of the poses; view_png: the last pose frame drawn into this PNG file; ghosts,
+    ghost_life: the publisher's ghost points a frame and how many frames each lasts at most.
 
     The bridge runs as a child process (``handbridge serve``), on a core of its own where
     there are two or more (``bridge.cpus``), so that its timing is not shared with the
@@ -85,7 +89,8 @@ def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
     """
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     source = ReplaySource.from_paths(demo_recordings(),
-                                     ReplayConfig(loop=True, occlusion_bursts=True))
+                                     ReplayConfig(loop=True, occlusion_bursts=True,
+                                                  ghosts=ghosts, ghost_life_frames=ghost_life))
     stop = threading.Event()
     interactive = out.isatty()
     with tempfile.TemporaryFile("w+") as log:
@@ -127,8 +132,12 @@ def _show(session: zenoh.Session, source: ReplaySource, rate: float, seconds: fl
         target=run_publisher, name="demo-publisher", args=(session, source, SOURCE_ID, rate),
         kwargs={"truth": True, "stop": stop, "wait_for_subscriber_s": 5.0}, daemon=True,
     )
+    g = source.config.ghosts
+    ghosts = (f", {g} ghost(s) a frame" + (f" lasting 1-{source.config.ghost_life_frames} frames"
+                                            if source.config.ghost_life_frames > 1 else "")
+              if g else "")
     print(f"handbridge demo: {' + '.join(p.name for p in demo_recordings())} at {rate:g} Hz "
-          f"with occlusion bursts, bridge on {endpoint}"
+          f"with occlusion bursts{ghosts}, bridge on {endpoint}"
           + (f", {seconds:g} s" if seconds else ", Ctrl-C to stop"), file=out, flush=True)
     pub.start()
     t0 = time.monotonic()
@@ -194,6 +203,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after N seconds with a summary (0: until Ctrl-C)")
     parser.add_argument("--rate", type=float, default=120.0, metavar="HZ", help="replay rate")
     parser.add_argument("--models", metavar="DIR", help="models folder (default: ./models)")
+    parser.add_argument("--ghosts", type=int, default=0, metavar="G",
+                        help="ghost points a frame (the publisher's; default 0)")
+    parser.add_argument("--ghost-life", type=int, default=1, metavar="N",
+                        help="each ghost lasts 1-N frames (default 1: new every frame)")
     parser.add_argument("--view", action="store_true",
                         help="a live 3D view of the poses in a window (matplotlib)")
     parser.add_argument("--view-png", metavar="FILE",
@@ -210,7 +223,8 @@ def run(args: argparse.Namespace) -> int:
                   "(pip install 'handbridge[plots]')", file=sys.stderr)
             return 2
     try:
-        run_demo(args.seconds, args.rate, args.models, view=args.view, view_png=args.view_png)
+        run_demo(args.seconds, args.rate, args.models, view=args.view, view_png=args.view_png,
+                 ghosts=args.ghosts, ghost_life=args.ghost_life)
     except HandbridgeError as exc:
         print(f"handbridge demo: {exc}", file=sys.stderr)
         return 2

@@ -93,6 +93,21 @@ def test_demo_runs_from_the_shipped_files_and_prints_a_summary(tmp_path):
 
 @needs_models
 @pytest.mark.slow
+def test_demo_replays_ghosts_on_request():
+    proc = subprocess.run(cli("demo", "--seconds", "3", "--ghosts", "2", "--ghost-life", "10"),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "2 ghost(s) a frame lasting 1-10 frames" in proc.stdout
+    line = next(ln for ln in proc.stdout.splitlines() if ln.strip().startswith("labels right"))
+    right, scored = (int(x) for x in line.split()[2:5:2])
+    assert scored > 100 and right / scored > 0.5  # ghosts that last: about 80 % (docs)
+    bad = subprocess.run(cli("demo", "--ghosts", "-1"), capture_output=True, text=True,
+                         timeout=60)
+    assert bad.returncode == 2 and "ghosts" in bad.stderr
+
+
+@needs_models
+@pytest.mark.slow
 def test_bench_reports_the_documented_keys(tmp_path):
     mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     report = run_bench(default_data(2), rate=120.0, hands=2, seconds=2.0, bursts=True,
