@@ -29,7 +29,7 @@ def run(tracker, labeler, frames, rng, ghosts=None, t0=0):
     for f, frame in enumerate(frames):
         g = ghosts[f] if ghosts is not None else np.empty((0, 3))
         pts, truth = cloud(frame, rng, g)
-        labeler.truth = truth
+        labeler.truth, labeler.points = truth, pts
         res = tracker.update(pts, t0 + f * DT_NS)
         good += bool(np.array_equal(res.labels, truth))
         results.append(res)
@@ -275,8 +275,68 @@ def test_a_ghost_every_labeling_takes_is_dropped_instead_of_an_implausible_frame
     assert results[0].state == "implausible"
 
 
+def exact_check(truth):
+    """A check that accepts a labeling when every labeled marker is where `truth` (M, 3) mm
+    has it (within 1 mm); its payload is each marker's error (mm, 0 where not labeled).
+    """
+    def check(markers):
+        err = np.where(np.isfinite(markers[:, 0]),
+                       np.linalg.norm(np.nan_to_num(markers - truth), axis=1), 0.0)
+        return bool((err < 1.0).all()), float(err.sum()), err
+    return check
+
+
+def test_a_hand_frame_calls_the_cnn_at_most_max_cnn_calls_times(truth_labeler, demo_frames):
+    frame = demo_frames["right"][0]
+
+    def never(markers):
+        return False, 1.0, np.ones(19)
+
+    for cap in (1, 2, 3):
+        tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(max_cnn_calls=cap),
+                              check=never, marker_errors=lambda err: err)
+        _, (res,) = run(tracker, truth_labeler, frame[None], np.random.default_rng(16))
+        # palmp, multi, then palmp without the worst point: as many as the cap allows
+        assert res.state == "implausible" and res.cnn_calls == cap
+
+
+@pytest.mark.parametrize("cap", [1, 2])
+def test_a_ghost_the_partial_relabel_took_is_dropped_from_it(truth_labeler, demo_frames, cap):
+    frames = demo_frames["right"][:4].copy()
+    frames[3, 5] = np.nan  # marker 5 hides as a ghost appears beyond the gate from it
+    ghost = demo_frames["right"][3, 5] + np.array([45.0, 0.0, 0.0])
+    calls_before = len(truth_labeler.calls)
+
+    def ghost_as_5(labels, method):
+        # the partial relabel gives the ghost the free label 5; the relabels from scratch
+        # do that and swap markers 0 and 1 as well
+        out = labels.copy()
+        if 5 not in out:
+            out[truth_labeler.truth < 0] = 5
+        if len(truth_labeler.calls) - calls_before > 2:
+            zero, one = (np.flatnonzero(truth_labeler.truth == m)[0] for m in (0, 1))
+            out[zero], out[one] = 1, 0
+        return out
+
+    truth_labeler.wrong = ghost_as_5
+    checks = iter(exact_check(f) for f in demo_frames["right"][:4])
+    check = {"now": next(checks)}
+    tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(max_cnn_calls=cap),
+                          check=lambda m: check["now"](m), marker_errors=lambda err: err)
+    results = []
+    for f, frame in enumerate(frames):
+        check["now"] = exact_check(demo_frames["right"][f])
+        results.append(run(tracker, truth_labeler, frame[None], np.random.default_rng(17),
+                           ghosts=[ghost[None] if f == 3 else np.empty((0, 3))], t0=f * DT_NS)
+                       [1][0])
+    last = results[3]
+    assert not np.isfinite(last.markers_mm[5]).any()  # the ghost left unlabeled
+    assert last.state == "tracked" and last.cnn_calls == cap
+    assert np.allclose(np.delete(last.markers_mm, 5, axis=0), np.delete(frames[3], 5, axis=0))
+
+
 @pytest.mark.parametrize("kwargs", [
-    {"gate_mm": 0.0}, {"min_tracked": 0}, {"shape_weight_mm2": -1.0},
+    {"gate_mm": 0.0}, {"min_tracked": 0}, {"shape_weight_mm2": -1.0}, {"max_cnn_calls": 0},
     {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5}, {"drop_worst": 5},
 ])
 def test_bad_config_is_rejected_with_the_value(kwargs):
@@ -525,9 +585,9 @@ def test_a_labeling_shifted_by_a_ghost_is_relabeled_without_the_worst_point(trut
                               marker_errors=lambda err: err)
         return tracker.update(pts, 0)
 
-    res = first_frame(TrackerConfig(min_tracked=3))
+    res = first_frame(TrackerConfig(min_tracked=3, max_cnn_calls=3))
     assert res.state == "relabeled" and res.labels.tolist() == [0, 1, 2, 3, 4, -1]
-    off = first_frame(TrackerConfig(min_tracked=3, relabel_without_worst=False))
+    off = first_frame(TrackerConfig(min_tracked=3, max_cnn_calls=3, relabel_without_worst=False))
     assert off.state == "implausible"  # dropping points from the shifted labeling mends nothing
 
 
