@@ -225,6 +225,8 @@ class _LastingGhosts:
         every hand (`pts`) with their marker (`labels`) and hand (`hand`) indices.
         """
         seen = np.concatenate(pts)
+        if not len(seen):  # nothing to reflect, nothing to place ghosts around
+            return np.empty((0, 3))
         marker, which = np.concatenate(labels), np.concatenate(hand)
         out = np.empty((len(self.left), 3))
         for k in range(len(self.left)):
@@ -232,7 +234,7 @@ class _LastingGhosts:
                 h, m = self.anchor[k]
                 if not np.isfinite(self.hands[h][f, m]).all():
                     self.left[k] = 0  # its marker is not in the recording here
-            if self.left[k] <= 0 and len(seen):
+            if self.left[k] <= 0:
                 self._draw(k, seen, marker, which, rng)
             if k < self.n_near:
                 h, m = self.anchor[k]

@@ -15,10 +15,10 @@ from scratch (and one that jumped is reset by ``SceneTracker`` first), first wit
 configured method and then with the retry method ("multi"). A from-scratch labeling identical
 to the rejected tracked one is accepted: two independent labelings agreeing outvote the check;
 so is one that agrees with it on every label but those the shape test doubted. When every
-labeling fails, the partial relabel is tried without the worst of its new labels, the cheapest
-labeling without its worst-fitting points, then the CNN once more without the worst one; a
-hand's frame calls the CNN at most ``max_cnn_calls`` times. Positions are millimetres in the
-tracker's right-handed frame; times nanoseconds.
+labeling fails, the partial relabel is tried without the worst of its new labels, then the
+cheapest labeling without its worst-fitting points; a hand's frame calls the CNN at most
+``max_cnn_calls`` times. Positions are millimetres in the tracker's right-handed frame; times
+nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -81,7 +81,8 @@ class TrackerConfig:
     shape_weight_mm2: weight of the shape term (in squared spreads) against the prediction
     term (mm^2) when deciding a swap; 0 turns the swap search off. The same cost decides
     whether a label takes an unmatched point instead (demo replay with bursts and 2 ghosts a
-    frame: of 176 ghosts carried in place of a seen marker, 91 remain, 4.5-11 mm from it).
+    frame, when it came: of 176 ghosts carried in place of a seen marker, 91 remained, 4.5-11
+    mm from it).
     swap_margin_mm2: only swaps (of two labels, or of a label's point for an unmatched one)
     that cost the prediction less than this are tried.
     shape_min_frames: frames a pair of markers must have been seen in before its distance
@@ -114,7 +115,8 @@ class TrackerConfig:
     ghost_model_mm from every free label's modelled place (the solved hand says no hidden
     marker is there) is left out, unlabeled and not shown to the CNN, unless it lies within
     ghost_persist_mm of such a point of the previous frame: then it persists, as a marker
-    does, and the CNN is asked (0: off). Demo replay with bursts and the publisher's 2 ghosts a
+    does, and the CNN is asked (ghost_model_mm 0: off; also off with reacquire_gate_mm 0,
+    which turns the hand model's part off). Demo replay with bursts and the publisher's 2 ghosts a
     frame (new every frame), 2400 two-hand frames, with the unmatched search of the shape
     test: 68.2 -> 89.5 % right, the CNN on 65 -> 9.8 % of frames (20 mm: 91.5 %, 40 mm: 81.6
     %); without ghosts 99.33 % either way; User 4 capture2 with bursts (12,814 frames, no
@@ -125,21 +127,16 @@ class TrackerConfig:
     for a hidden marker), before the frame counts as implausible (demo replay with bursts and
     the publisher's 2 ghosts a frame, 2400 frames: 66.2 -> 68.4 % right; 4: 67.7 %; no change
     without ghosts).
-    relabel_without_worst: when that fails too, the CNN labels the points once more from
-    scratch without the worst-fitting one (a ghost next to a hidden marker makes the CNN shift
-    the labels around it, which dropping a point does not mend; one more CNN call in a frame
-    that would be implausible). Demo replay, 2400 two-hand frames with bursts and 2 ghosts
-    lasting up to 60 frames: 78.4 -> 80.7 % right; new every frame 90.54 -> 90.58 %; without
-    ghosts 99.33 % either way.
-    max_cnn_calls: a hand's frame calls the CNN at most this many times (a partial relabel,
-    the relabel from scratch, Multi, the relabel without the worst point); past it, the
-    rejected labelings go through the drops above, first the partial relabel without the
-    worst of the labels it gave (a ghost it took; the later relabels from scratch see the
-    ghost too and only make it slower). Demo replay with bursts, 2400 two-hand frames, no cap
-    -> 2 calls and that drop: 2 ghosts a frame 90.58 -> 91.25 % right and the in-process p99
-    of a frame 8.3 -> 3.8 ms; lasting up to 60 frames 80.7 -> 85.3 %; without ghosts 99.33 %
-    either way, User 4 capture2 98.21 -> 98.23 % (1 call: 92.7 % with ghosts but 99.08 %
-    and 97.82 % without).
+    max_cnn_calls: a hand's frame calls the CNN at most this many times (the partial relabel,
+    the relabel from scratch, Multi). When every labeling fails, the partial relabel is first
+    tried without the worst of the labels it gave (a ghost it took: the relabels from scratch
+    see that ghost too), then the cheapest labeling goes through ``drop_worst``. Demo replay
+    with bursts, 2400 two-hand frames, no cap and no such drop -> 2 calls and the drop: 2
+    ghosts a frame 90.54 -> 91.25 % right and the in-process p99 of a frame about 8 -> 3.7 ms;
+    lasting up to 60 frames 78.4 -> 84.5 %; without ghosts the demo 99.33 % either way,
+    User 4 capture2 98.21 -> 98.23 % (1 call: 92.7 % with ghosts, but the demo 99.08 % and
+    capture2 97.82 % without). Tried and not kept: one more CNN call without the worst-fitting
+    point (+0.8 points with lasting ghosts, but their p99 7.9 -> 12.6 ms).
     """
 
     gate_mm: float = 35.0
@@ -160,13 +157,12 @@ class TrackerConfig:
     reacquire_gate_mm: float = 15.0
     reacquire_ratio: float = 1.5
     drop_worst: int = 2
-    relabel_without_worst: bool = True
     max_cnn_calls: int = 2
     ghost_model_mm: float = 25.0
     ghost_persist_mm: float = 20.0
 
     def __post_init__(self) -> None:
-        for name in ("gate_mm", "max_gap_s", "ghost_gate_mm"):
+        for name in ("gate_mm", "max_gap_s", "ghost_gate_mm", "ghost_persist_mm"):
             if not getattr(self, name) > 0:
                 raise TrackerConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not isinstance(self.repair_markers, int) or not 0 <= self.repair_markers <= 4:
@@ -175,12 +171,13 @@ class TrackerConfig:
         if not self.reacquire_ratio >= 1.0:
             raise TrackerConfigError(f"reacquire_ratio must be >= 1, got {self.reacquire_ratio!r}")
         for name in ("shape_weight_mm2", "swap_margin_mm2", "suspect_z2", "reacquire_gate_mm",
-                     "ghost_model_mm", "ghost_persist_mm"):
+                     "ghost_model_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if not isinstance(self.relabel_without_worst, bool):
+        if 0 < self.ghost_model_mm < self.reacquire_gate_mm:
             raise TrackerConfigError(
-                f"relabel_without_worst must be true or false, got {self.relabel_without_worst!r}")
+                f"ghost_model_mm must be 0 (off) or at least reacquire_gate_mm "
+                f"({self.reacquire_gate_mm!r}), got {self.ghost_model_mm!r}")
         if not isinstance(self.drop_worst, int) or not 0 <= self.drop_worst <= 4:
             raise TrackerConfigError(
                 f"drop_worst must be an integer in [0, 4], got {self.drop_worst!r}")
@@ -367,7 +364,10 @@ class HandTracker:
                                "too_few_markers", "tracking", 0, 0, None)
         previous, self._unexplained = self._unexplained, _NO_POINTS
         unexplained = np.zeros(n, dtype=bool)
-        best: tuple[float, np.ndarray, str, Any] | None = None
+        shown = np.ones(n, dtype=bool)  # the points this frame's CNN calls saw
+        # the cheapest rejected labeling: cost, labels, method, payload, and the labels it
+        # started from (tracking's and the hand model's; None for a relabel from scratch)
+        best: tuple[float, np.ndarray, str, Any, np.ndarray | None] | None = None
         carried_try: tuple[np.ndarray, str, str, int, Any] | None = None
         found: np.ndarray | None = None  # the labels tracking and the hand model gave
         doubted = np.zeros(n, dtype=bool)  # points whose carried label the shape test doubted
@@ -389,6 +389,7 @@ class HandTracker:
                 if pending.any() and n >= cfg.min_points:
                     labels, method = self._relabel_pending(pts, found, unexplained)
                     calls += 1
+                    shown = ~unexplained
                     relabeled = int(((labels >= 0) & (found < 0)).sum())
                     state = "relabeled" if relabeled else "tracked"
                     if not relabeled:
@@ -397,13 +398,15 @@ class HandTracker:
                     labels, method, relabeled, state = found, "tracking", 0, "tracked"
                 ok, cost, payload = self._check(labels, pts)
                 if ok:
-                    return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
-                best = (cost, labels, method, payload)
+                    return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload,
+                                        shown)
+                best = (cost, labels, method, payload, found)
                 carried_try = (labels, state, method, relabeled, payload)
                 fixed = self._repair(labels, pts, payload)
                 if fixed is not None:
                     labels, payload = fixed
-                    return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload)
+                    return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload,
+                                        shown)
         if n >= cfg.min_points:
             answered: set[str] = set()
             # a doubted anchor is not kept: the CNN would have to agree with it
@@ -417,6 +420,7 @@ class HandTracker:
                 res = self.label_fn(pts, method=method, side=self.side, known=anchored)
                 answered.add(res.method)
                 calls += 1
+                shown = np.ones(n, dtype=bool)
                 labels = _as_labels(res.labels, n, self.n_labels)
                 if carried_try is not None and np.array_equal(labels, carried_try[0]):
                     # the CNN (from scratch but for the anchors) agrees with tracking: two
@@ -439,7 +443,7 @@ class HandTracker:
                     return self._accept(pts, t_ns, labels, "relabeled", res.method, relabeled,
                                         calls, payload)
                 if best is None or cost < best[0]:
-                    best = (cost, labels, res.method, payload)
+                    best = (cost, labels, res.method, payload, None)
         if best is None:  # too few points for the CNN, too few carried labels to track
             self.reset()
             return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
@@ -452,17 +456,14 @@ class HandTracker:
                 labels, payload = kept
                 left = c_relabeled - 1
                 return self._accept(pts, t_ns, labels, "relabeled" if left else "tracked",
-                                    c_method if left else "tracking", left, calls, payload)
-        _, labels, method, payload = best
+                                    c_method if left else "tracking", left, calls, payload, shown)
+        _, labels, method, payload, base = best
         kept = self._without_worst(labels, pts, payload)
-        if (kept is None and cfg.relabel_without_worst and n > cfg.min_points
-                and calls < cfg.max_cnn_calls):
-            kept, called = self._relabel_without_worst(labels, pts, payload)
-            calls += called
         if kept is not None:
             labels, payload = kept
-            return self._accept(pts, t_ns, labels, "relabeled", method, int((labels >= 0).sum()),
-                                calls, payload)
+            new = int(((labels >= 0) & (True if base is None else base < 0)).sum())
+            return self._accept(pts, t_ns, labels, "relabeled" if new else "tracked",
+                                method if new else "tracking", new, calls, payload, shown)
         self.reset()
         return TrackResult(labels, self._markers(labels, pts), "implausible", method,
                            int((labels >= 0).sum()), calls, payload)
@@ -491,25 +492,6 @@ class HandTracker:
             if ok:
                 return labels, payload
         return None
-
-    def _relabel_without_worst(self, labels: np.ndarray, pts: np.ndarray, payload: Any
-                               ) -> tuple[tuple[np.ndarray, Any] | None, bool]:
-        """A relabel from scratch without the rejected labeling's worst-fitting point (a ghost
-        next to a hidden marker shifts the CNN's labels around it): (its labels and payload if
-        it passes the check, else None; whether the CNN was called).
-        """
-        if self.marker_errors is None or payload is None:
-            return None, False
-        err = np.asarray(self.marker_errors(payload), dtype=float)
-        idx = np.flatnonzero(labels >= 0)
-        if len(idx) <= self.config.min_tracked or err.shape != (self.n_labels,):
-            return None, False
-        keep = np.flatnonzero(np.arange(len(pts)) != idx[np.argmax(err[labels[idx]])])
-        res = self.label_fn(pts[keep], method=self.config.method, side=self.side, known=None)
-        out = np.full(len(pts), -1, dtype=np.int64)
-        out[keep] = _as_labels(res.labels, len(keep), self.n_labels)
-        ok, _, payload = self._check(out, pts)
-        return ((out, payload) if ok else None), True
 
     def _anchored(self, labels: np.ndarray) -> np.ndarray | None:
         """The labeling with only the anchor labels kept (-1 elsewhere), or None when none is
@@ -574,7 +556,7 @@ class HandTracker:
         out[idx[r]] = free[c]
         rest[idx[r]] = False
         if cfg.ghost_model_mm > 0:
-            far = idx[sub.min(axis=1) > cfg.ghost_model_mm**2]
+            far = idx[(sub.min(axis=1) > cfg.ghost_model_mm**2) & rest[idx]]
             if len(far) and len(previous):
                 persists = _sq_dist(pts[far], previous).min(axis=1) <= cfg.ghost_persist_mm**2
                 far = far[~persists]
@@ -733,8 +715,11 @@ class HandTracker:
 
     def _accept(
         self, pts: np.ndarray, t_ns: int, labels: np.ndarray, state: str, method: str,
-        relabeled: int, calls: int, payload: Any,
+        relabeled: int, calls: int, payload: Any, shown: np.ndarray | None = None,
     ) -> TrackResult:
+        """Keep labels as this frame's track and return its result. shown: (N,) bool, the
+        points this frame's CNN calls saw (None: all); those it left unlabeled are ghosts.
+        """
         markers = self._markers(labels, pts)
         seen = np.isfinite(markers[:, 0])
         both = seen & self.tracked
@@ -750,8 +735,9 @@ class HandTracker:
         model = self.model_markers(payload) if self.model_markers and payload is not None else None
         self._model_mm = None if model is None else np.asarray(model, dtype=np.float64)
         unlabeled = labels < 0
-        if calls:  # the CNN looked at every unlabeled point this frame
-            self._ghosts, self._ghost_age = pts[unlabeled], 0
+        if calls:
+            seen = unlabeled if shown is None else unlabeled & shown
+            self._ghosts, self._ghost_age = pts[seen], 0
         else:
             self._ghost_age += 1
         return TrackResult(labels, markers, state, method, relabeled, calls, payload)

@@ -100,7 +100,7 @@ def test_demo_replays_ghosts_on_request():
     assert "2 ghost(s) a frame lasting 1-10 frames" in proc.stdout
     line = next(ln for ln in proc.stdout.splitlines() if ln.strip().startswith("labels right"))
     right, scored = (int(x) for x in line.split()[2:5:2])
-    assert scored > 100 and right / scored > 0.5  # ghosts that last: about 80 % (docs)
+    assert scored > 100 and right / scored > 0.5  # ghosts that last: about 85 % (docs/service.md)
     bad = subprocess.run(cli("demo", "--ghosts", "-1"), capture_output=True, text=True,
                          timeout=60)
     assert bad.returncode == 2 and "ghosts" in bad.stderr

@@ -106,6 +106,17 @@ def test_lasting_ghosts_follow_their_marker_or_keep_their_place() -> None:
                  np.array([f.points_mm[-1] for f in one])[:-1]).all(axis=1)).max() == 1
 
 
+def test_lasting_ghosts_wait_for_markers_to_appear() -> None:
+    rec = load_recording(RIGHT)
+    frames = rec.frames.copy()
+    frames[:3] = np.nan  # nothing seen in the first three frames
+    src = ReplaySource([Recording(frames, rec.names, 120.0, side="right")],
+                       ReplayConfig(ghosts=2, ghost_life_frames=10))
+    out = list(src)
+    assert all(len(f.points_mm) == 0 for f in out[:3])
+    assert all(len(f.points_mm) == 21 and np.isfinite(f.points_mm).all() for f in out[3:])
+
+
 def test_occlusion_bursts_last_5_to_60_frames() -> None:
     rec = load_recording(RIGHT)
     long = Recording(np.tile(rec.frames, (60, 1, 1)), rec.names, 120.0, side="right")  # 480

@@ -268,7 +268,7 @@ def test_a_ghost_every_labeling_takes_is_dropped_instead_of_an_implausible_frame
                        ghosts=[ghost])
     assert acc == 1.0 and results[0].state == "relabeled"  # the ghost left unlabeled
     no_drop = HandTracker(truth_labeler.label, "right", 19,
-                          TrackerConfig(drop_worst=0, relabel_without_worst=False),
+                          TrackerConfig(drop_worst=0),
                           check=check, marker_errors=lambda err: err)
     _, results = run(no_drop, truth_labeler, frame[None], np.random.default_rng(14),
                      ghosts=[ghost])
@@ -286,53 +286,100 @@ def exact_check(truth):
     return check
 
 
-def test_a_hand_frame_calls_the_cnn_at_most_max_cnn_calls_times(truth_labeler, demo_frames):
-    frame = demo_frames["right"][0]
-
-    def never(markers):
-        return False, 1.0, np.ones(19)
-
-    for cap in (1, 2, 3):
-        tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(max_cnn_calls=cap),
-                              check=never, marker_errors=lambda err: err)
-        _, (res,) = run(tracker, truth_labeler, frame[None], np.random.default_rng(16))
-        # palmp, multi, then palmp without the worst point: as many as the cap allows
-        assert res.state == "implausible" and res.cnn_calls == cap
-
-
-@pytest.mark.parametrize("cap", [1, 2])
-def test_a_ghost_the_partial_relabel_took_is_dropped_from_it(truth_labeler, demo_frames, cap):
+@pytest.mark.parametrize("cap", [1, 2, 3])
+def test_a_hand_frame_calls_the_cnn_at_most_max_cnn_calls_times(truth_labeler, demo_frames, cap):
     frames = demo_frames["right"][:4].copy()
-    frames[3, 5] = np.nan  # marker 5 hides as a ghost appears beyond the gate from it
-    ghost = demo_frames["right"][3, 5] + np.array([45.0, 0.0, 0.0])
-    calls_before = len(truth_labeler.calls)
+    frames[3, 3] = np.nan  # a tracked frame with a point to relabel: the thumb tip hides,
+    ghost = demo_frames["right"][3, 3] + np.array([0.0, 45.0, 0.0])  # a ghost appears
+    verdict = {"ok": True}
 
-    def ghost_as_5(labels, method):
-        # the partial relabel gives the ghost the free label 5; the relabels from scratch
-        # do that and swap markers 0 and 1 as well
+    def check(markers):  # accepts until told not to
+        return verdict["ok"], 1.0, np.ones(19)
+
+    config = TrackerConfig(max_cnn_calls=cap, ghost_model_mm=0.0)
+    lost = HandTracker(truth_labeler.label, "right", 19, config, check=check,
+                       marker_errors=lambda err: err)
+    verdict["ok"] = False
+    _, (res,) = run(lost, truth_labeler, frames[:1], np.random.default_rng(16))
+    assert res.state == "implausible" and res.cnn_calls == min(cap, 2)  # palmp, multi
+
+    tracked = HandTracker(truth_labeler.label, "right", 19, config, check=check,
+                          marker_errors=lambda err: err)
+    verdict["ok"] = True
+    run(tracked, truth_labeler, frames[:3], np.random.default_rng(16))
+    verdict["ok"] = False
+    before = len(truth_labeler.calls)
+
+    def each_call_its_own(labels, method):  # no two answers agree: none outvotes the check
+        k = len(truth_labeler.calls) - before
         out = labels.copy()
-        if 5 not in out:
-            out[truth_labeler.truth < 0] = 5
-        if len(truth_labeler.calls) - calls_before > 2:
-            zero, one = (np.flatnonzero(truth_labeler.truth == m)[0] for m in (0, 1))
-            out[zero], out[one] = 1, 0
+        a, b = np.flatnonzero(labels == 0), np.flatnonzero(labels == 4 + k)
+        out[a], out[b] = 4 + k, 0
         return out
 
-    truth_labeler.wrong = ghost_as_5
-    checks = iter(exact_check(f) for f in demo_frames["right"][:4])
-    check = {"now": next(checks)}
-    tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(max_cnn_calls=cap),
-                          check=lambda m: check["now"](m), marker_errors=lambda err: err)
+    truth_labeler.wrong = each_call_its_own
+    _, (res,) = run(tracked, truth_labeler, frames[3:], np.random.default_rng(16),
+                    ghosts=[ghost[None]], t0=3 * DT_NS)
+    assert res.state == "implausible"
+    assert res.cnn_calls == cap  # the partial relabel, palmp from scratch, multi
+
+
+def test_a_ghost_the_partial_relabel_took_is_dropped_from_it(truth_labeler, demo_frames):
+    true = demo_frames["right"][:4]
+    frames = true.copy()
+    frames[3, 5] = np.nan  # marker 5 hides as a ghost appears beyond the gate from it
+    ghost = true[3, 5] + np.array([45.0, 0.0, 0.0])
+    # the relabels from scratch swap the two nearest markers (other than 5 and the triad):
+    # a cheaper rejected labeling than the partial relabel's, which only the ghost spoils
+    d = np.linalg.norm(true[3][:, None] - true[3][None], axis=2)
+    d[np.eye(19, dtype=bool)] = np.inf
+    d[[5, 16, 17, 18]] = d[:, [5, 16, 17, 18]] = np.inf
+    a, b = np.unravel_index(int(np.argmin(d)), d.shape)
+    assert 2 * d[a, b] < 45.0
+    before = len(truth_labeler.calls)
+
+    def answers(labels, method):
+        out = labels.copy()
+        if len(truth_labeler.calls) - before <= 2:  # frame 0, then frame 3's partial relabel
+            out[truth_labeler.truth < 0] = 5 if 5 not in out else -1
+        else:  # relabels from scratch: the ghost left out, two markers swapped
+            ia, ib = (np.flatnonzero(truth_labeler.truth == m)[0] for m in (a, b))
+            out[ia], out[ib] = b, a
+        return out
+
+    truth_labeler.wrong = answers
+    check = {"now": None}
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=lambda m: check["now"](m),
+                          marker_errors=lambda err: err)
     results = []
     for f, frame in enumerate(frames):
-        check["now"] = exact_check(demo_frames["right"][f])
+        check["now"] = exact_check(true[f])
         results.append(run(tracker, truth_labeler, frame[None], np.random.default_rng(17),
                            ghosts=[ghost[None] if f == 3 else np.empty((0, 3))], t0=f * DT_NS)
                        [1][0])
     last = results[3]
-    assert not np.isfinite(last.markers_mm[5]).any()  # the ghost left unlabeled
-    assert last.state == "tracked" and last.cnn_calls == cap
+    assert last.cnn_calls == 2  # the partial relabel, one from scratch: the cap
+    assert not np.isfinite(last.markers_mm[5]).any()  # the ghost left unlabeled, and
+    # every other marker labeled right (dropping points of the swapped relabel loses two)
     assert np.allclose(np.delete(last.markers_mm, 5, axis=0), np.delete(frames[3], 5, axis=0))
+    assert last.state == "tracked"
+
+
+def test_a_point_left_out_of_the_cnn_is_not_remembered_as_a_ghost(truth_labeler, demo_frames):
+    # a still hand (0.3 mm noise): a point the CNN left unlabeled would be a ghost that stays
+    still = (np.repeat(demo_frames["right"][:1], 40, axis=0)
+             + np.random.default_rng(0).normal(scale=0.3, size=(40, 19, 3)))
+    frames = still.copy()
+    frames[20:35, [3, 15]] = np.nan
+    model = TruthModel(still)
+    model.frames = model.frames.copy()
+    model.frames[:, 3] += 23.0  # thumb tip's place 40 mm off: back, it waits a frame
+    model.frames[:, 15] += 12.0  # pinky tip's place 20 mm off: back, it goes to the CNN
+    results = track_with_model(model, truth_labeler, frames, {}, np.random.default_rng(18))
+    back, truth = results[35]
+    assert back.cnn_calls == 1 and not np.isfinite(back.markers_mm[3]).any()
+    assert np.isfinite(back.markers_mm[15]).all()
+    assert all(np.array_equal(r.labels, t) for r, t in results[36:])  # the frame after
 
 
 @pytest.mark.parametrize("kwargs", [
@@ -565,32 +612,6 @@ def test_a_hidden_marker_next_to_a_ghost_stays_unmatched_rather_than_shift_every
     assert res.labels.tolist() == [0, 1, 2, 3, 4, -1]
 
 
-def test_a_labeling_shifted_by_a_ghost_is_relabeled_without_the_worst_point(truth_labeler):
-    line = np.array([[20.0 * i, 0.0, 0.0] for i in range(6)])  # six markers 20 mm apart
-    ghost = np.array([-40.0, 0.0, 0.0])
-    pts = np.concatenate([line[:5], [ghost]])  # the last marker hidden
-    truth_labeler.truth = np.array([0, 1, 2, 3, 4, -1])
-    # with the ghost among its points the CNN shifts every label by one along the line
-    truth_labeler.wrong = lambda labels, method: (np.array([1, 2, 3, 4, 5, 0])
-                                                  if len(labels) == 6 else labels)
-    truth_labeler.points = pts
-
-    def check(markers):  # right when every labeled marker is where it is
-        err = np.where(np.isfinite(markers[:, 0]),
-                       np.linalg.norm(np.nan_to_num(markers - line), axis=1), 0.0)
-        return bool((err < 1.0).all()), float(err.sum()), err
-
-    def first_frame(config):
-        tracker = HandTracker(truth_labeler.label, "right", 6, config, check=check,
-                              marker_errors=lambda err: err)
-        return tracker.update(pts, 0)
-
-    res = first_frame(TrackerConfig(min_tracked=3, max_cnn_calls=3))
-    assert res.state == "relabeled" and res.labels.tolist() == [0, 1, 2, 3, 4, -1]
-    off = first_frame(TrackerConfig(min_tracked=3, max_cnn_calls=3, relabel_without_worst=False))
-    assert off.state == "implausible"  # dropping points from the shifted labeling mends nothing
-
-
 def test_a_ghost_nearer_the_prediction_than_its_marker_loses_to_the_learnt_shape(
     truth_labeler, demo_frames
 ):
@@ -619,8 +640,8 @@ def test_a_ghost_nearer_the_prediction_than_its_marker_loses_to_the_learnt_shape
 
 
 @pytest.mark.parametrize("kwargs", [{"reacquire_ratio": 0.5}, {"reacquire_gate_mm": -1.0},
-                                    {"ghost_model_mm": -1.0}, {"ghost_persist_mm": -1.0},
-                                    {"relabel_without_worst": 1}])
+                                    {"ghost_model_mm": -1.0}, {"ghost_persist_mm": 0.0},
+                                    {"ghost_model_mm": 10.0}])  # inside the gate
 def test_bad_reacquire_settings_are_rejected(kwargs):
     with pytest.raises(TrackerConfigError):
         TrackerConfig(**kwargs)
