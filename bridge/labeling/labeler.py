@@ -325,10 +325,11 @@ class Labeler:
         for c in fallback:
             c.fuse = True
 
-    @staticmethod
-    def _known_triad(c: _Cloud, tri: tuple[int, int, int]) -> np.ndarray | None:
+    def _known_triad(self, c: _Cloud, tri: tuple[int, int, int]) -> np.ndarray | None:
         """Indices (3,) of c's points that carry the three triad labels when every one is
-        known (a tracked hand), else None: PalmP then needs no PCA view and no search.
+        known (a tracked hand), or when two are and exactly one point without a known label
+        completes their triangle (side lengths within triad_tol_mm); else None. With them
+        PalmP needs no PCA view and no search.
         """
         if c.known is None:
             return None
@@ -338,7 +339,19 @@ class Labeler:
         sel = lab <= max(tri)
         where[lab[sel]] = has[sel]
         idx = where[list(tri)]
-        return idx if (idx >= 0).all() else None
+        if (idx >= 0).all():
+            return idx
+        free = np.flatnonzero(c.known < 0)
+        if (idx >= 0).sum() != 2 or not len(free):
+            return None
+        missing = int(np.flatnonzero(idx < 0)[0])
+        tris = np.repeat(c.points[np.maximum(idx, 0)][None], len(free), axis=0)  # (F, 3, 3)
+        tris[:, missing] = c.points[free]
+        fits = np.flatnonzero(self._triad_errors(tris) <= self.triad_tol_mm)
+        if len(fits) != 1:
+            return None
+        idx[missing] = free[fits[0]]
+        return idx
 
     def _triad_hypotheses(self, c: _Cloud, tri: tuple[int, int, int]
                           ) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -430,10 +443,16 @@ class Labeler:
 
     def _triad_error(self, p: np.ndarray) -> float:
         """Worst side-length error (mm) of triangle p (3, 3) against the triad, best scale."""
+        return float(self._triad_errors(p[None])[0])
+
+    def _triad_errors(self, p: np.ndarray) -> np.ndarray:
+        """(T,) worst side-length errors (mm) of triangles p (T, 3, 3), each at its best scale
+        (0.75-1.35) of the triad's sides.
+        """
         sides = np.asarray(self.triad_sides_mm)
-        e = np.sqrt(((p[[0, 1, 0]] - p[[1, 2, 2]]) ** 2).sum(axis=1))
-        s = min(max(float(e @ sides) / float(sides @ sides), 0.75), 1.35)
-        return float(np.abs(e - s * sides).max())
+        e = np.sqrt(((p[:, [0, 1, 0]] - p[:, [1, 2, 2]]) ** 2).sum(axis=2))  # (T, 3)
+        s = np.clip(e @ sides / float(sides @ sides), 0.75, 1.35)
+        return np.abs(e - s[:, None] * sides).max(axis=1)
 
     def _rpa_frame(self, points: np.ndarray) -> np.ndarray:
         return rpa_frame(points, self.rng, self.rpa_axes)

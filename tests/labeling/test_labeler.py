@@ -120,9 +120,29 @@ def test_a_tracked_hand_with_its_triad_known_gets_one_palmp_view(labeler, user4_
         right += (r.labels == truth)[pending].sum()
         total += pending.sum()
     assert right / total > 0.98
+
+
+def test_two_known_triad_labels_and_the_point_that_completes_their_triangle_suffice(
+    labeler, user4_frames, markerset
+):
+    """With one triad label unknown (the shape test doubted it), the one point whose side
+    lengths complete the known two's triangle is the third: one PalmP view, as with all three.
+    """
+    tri = list(markerset.triad_indices)
+    rng = np.random.default_rng(4)
+    for f in user4_frames[:40]:
+        pts, truth = unlabeled_cloud(f, 0, rng)
+        known = np.where(np.isin(truth, tri[1:]), truth, -1)
+        labeler.times.reset()
+        r = labeler.label(pts, "palmp", known=known)
+        assert labeler.times.views == 1
+        assert (r.labels[truth == tri[0]] == tri[0]).all()
+    hidden = user4_frames[0].copy()
+    hidden[tri[0]] = np.nan  # no point completes it: the PCA view and the search first
+    pts, truth = unlabeled_cloud(hidden, 0, rng)
     labeler.times.reset()
-    labeler.label(pts, "palmp", known=np.where(truth == tri[0], -1, known))
-    assert labeler.times.views >= 2  # one triad label unknown: PCA view and search first
+    labeler.label(pts, "palmp", known=np.where(np.isin(truth, tri[1:]), truth, -1))
+    assert labeler.times.views >= 2
 
 
 def test_a_tracked_hand_with_a_triad_marker_hidden_gets_no_multi_views(labeler, user4_frames,
