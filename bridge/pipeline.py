@@ -63,6 +63,8 @@ class FrameInfo:
 
     cnn_calls: int = 0
     relabeled_points: int = 0
+    unlabeled_points: int = 0
+    """Points of the cloud that no hand labeled (ghosts, reflections, a third hand)."""
     unit_suspect: bool = False
     labeling_errors: int = 0
 
@@ -196,6 +198,7 @@ class Pipeline:
             frames = hands.scene.update(pts, raw.tracker_timestamp_ns)
             info.labeling_errors = hands.scene.errors - errors
             out = tuple(self._hand_out(hands, f, info) for f in frames)
+            info.unlabeled_points = len(pts) - sum(int(h.marker_valid.sum()) for h in out)
         frame = PoseFrame(
             source_id=raw.source_id,
             frame_number=raw.frame_number,

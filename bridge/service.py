@@ -60,6 +60,11 @@ INLINE_GAP_NS = 200_000
 log = logging.getLogger(__name__)
 
 
+GHOST_SHARE = 0.5
+"""Above this share of frames with points no hand labeled, a high CNN share is put down to
+ghosts rather than to the calibration (demo replay without ghosts: 0 % of frames)."""
+
+
 class BridgeConflict(HandbridgeError):
     """Another live bridge already holds this bridge id."""
 
@@ -81,6 +86,8 @@ class Counters:
     sources_refused: int = 0
     dropped_points_non_finite: int = 0
     relabels: int = 0
+    unlabeled_points: int = 0
+    """Points no hand labeled (ghosts, reflections), summed over the frames."""
     malformed_reasons: dict[str, int] = field(default_factory=dict)
     states: dict[str, int] = field(default_factory=dict)
 
@@ -105,27 +112,32 @@ class _RateLimitedLog:
 
 
 class _CnnShare:
-    """The share of frames that called the CNN, per window of ``window`` frames.
+    """The share of frames that called the CNN, per window of ``window`` frames, and the
+    share with points no hand labeled.
 
     Tracked hands call the CNN on a few frames in a hundred (reappearing markers); far more
     means the IK check rejects the tracked labelings, mostly because the hand calibration is
     not this user's (demo replay, 2,400 two-hand frames: 2 % with each hand's calibration,
-    44 % with the population default).
+    44 % with the population default), or ghosts (the publisher's 2 ghosts lasting up to 60
+    frames: the CNN on 23 % of frames, points left unlabeled in 99 %).
     """
 
     def __init__(self, window: int = 600, limit: float = 0.2) -> None:
         self.window, self.limit = window, limit
-        self._frames = self._with_cnn = 0
+        self._frames = self._with_cnn = self._with_ghosts = 0
 
-    def add(self, cnn_calls: int) -> float | None:
-        """Count one frame; at the end of a window, its share when above the limit."""
+    def add(self, cnn_calls: int, unlabeled_points: int = 0) -> tuple[float, float] | None:
+        """Count one frame; at the end of a window whose CNN share is above the limit, (that
+        share, the share of its frames with unlabeled points); else None.
+        """
         self._frames += 1
         self._with_cnn += cnn_calls > 0
+        self._with_ghosts += unlabeled_points > 0
         if self._frames < self.window:
             return None
-        share = self._with_cnn / self._frames
-        self._frames = self._with_cnn = 0
-        return share if share > self.limit else None
+        share, ghosts = self._with_cnn / self._frames, self._with_ghosts / self._frames
+        self._frames = self._with_cnn = self._with_ghosts = 0
+        return (share, ghosts) if share > self.limit else None
 
 
 @dataclass
@@ -408,12 +420,11 @@ class BridgeService:
                                raw.frame_number, raw.source_id, s.min_extent_mm)
         if info.labeling_errors:
             self._count("labeling_errors", info.labeling_errors)
-        share = self._cnn_share.add(info.cnn_calls)
-        if share is not None and not self.pipeline.calibrating():
-            self._warn.warning("cnn_share", "%.0f %% of the last %d frames needed the CNN: the IK "
-                               "check rejects many tracked labelings. Is the hand calibration "
-                               "(%s) this user's? See `handbridge calibrate`.", 100 * share,
-                               self._cnn_share.window, self.calibration_text())
+        if info.unlabeled_points:
+            self._count("unlabeled_points", info.unlabeled_points)
+        shares = self._cnn_share.add(info.cnn_calls, info.unlabeled_points)
+        if shares is not None and not self.pipeline.calibrating():
+            self._warn_cnn_share(*shares)
         pub = self._publisher(raw.source_id)
         t_pub = time.time_ns()
         payload = encode_pose_frame(_with_publish_time(frame, t_pub))
@@ -427,6 +438,22 @@ class BridgeService:
                 c.states[h.state] = c.states.get(h.state, 0) + 1
             self._latency_ns[self._n_latency % len(self._latency_ns)] = t_done - t_recv
             self._n_latency += 1
+
+    def _warn_cnn_share(self, share: float, ghosts: float) -> None:
+        """Log why so many frames needed the CNN: ghosts when most frames had points no hand
+        labeled, else the hand calibration.
+        """
+        n = self._cnn_share.window
+        if ghosts > GHOST_SHARE:
+            self._warn.warning("cnn_share", "%.0f %% of the last %d frames needed the CNN and "
+                               "%.0f %% had points no hand labeled: ghosts or reflections? "
+                               "Mask them in the tracking software.", 100 * share, n,
+                               100 * ghosts)
+        else:
+            self._warn.warning("cnn_share", "%.0f %% of the last %d frames needed the CNN: the "
+                               "IK check rejects many tracked labelings. Is the hand "
+                               "calibration (%s) this user's? See `handbridge calibrate`.",
+                               100 * share, n, self.calibration_text())
 
     def _in_order(self, source: str, frame_number: int, t_ns: int) -> bool:
         """Drop duplicates and late frames; a big step back or a long silence is a restart."""

@@ -44,6 +44,16 @@ def test_two_hands_are_labeled_right_through_the_pipeline(reference_labeler, dem
     assert reference_labeler.calls < 30  # tracking, not relabeling, carries the labels
 
 
+def test_points_no_hand_labels_are_counted(reference_labeler, demo_frames):
+    pipe = Pipeline(BOTH, reference_labeler.label)
+    frames = raw_frames(demo_frames, 20, np.random.default_rng(1))
+    far = np.array([[5000.0, 5000.0, 5000.0]])  # a reflection far from both hands
+    for k, (raw, _) in enumerate(frames):
+        pts = np.concatenate([raw.points_mm, far]) if k >= 10 else raw.points_mm
+        _, info = pipe.process(RawMarkerFrame(pts, "t", k, k * 8_333_333, 0), 0)
+        assert info.unlabeled_points == (1 if k >= 10 else 0)
+
+
 def test_occlusion_bursts_are_relabeled_and_stay_correct(reference_labeler, demo_frames):
     rng = np.random.default_rng(1)
     hidden = {s: rng.choice(19, size=(300 // 30, 2)) for s in ("left", "right")}

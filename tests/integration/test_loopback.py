@@ -131,6 +131,19 @@ def test_nan_points_are_dropped_and_counted(client, bridge, demo_frames):
     assert all(int(h.marker_valid.sum()) == 19 for h in poses.frames[0].hands)
 
 
+def test_points_no_hand_labels_are_counted(client, bridge, demo_frames):
+    pub = markers_pub(client)
+    poses = Poses(client)
+    pts = np.concatenate([demo_frames["left"][0], demo_frames["right"][0], [[5e3, 5e3, 5e3]]])
+    msg = markers_pb2.MarkerFrame(schema_version=1, source_id="t", frame_number=0,
+                                  unit=markers_pb2.LENGTH_UNIT_MILLIMETRE,
+                                  points=pts.ravel().tolist())
+    pub.put(msg.SerializeToString())
+    assert wait_until(lambda: len(poses.frames) == 1)
+    assert wait_until(lambda: bridge.counters.unlabeled_points == 1)  # the far reflection
+    assert all(int(h.marker_valid.sum()) == 19 for h in poses.frames[0].hands)
+
+
 def test_out_of_order_and_duplicate_frames_are_dropped_and_counted(client, bridge, demo_frames):
     pub = markers_pub(client)
     poses = Poses(client)
