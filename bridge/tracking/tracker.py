@@ -364,7 +364,7 @@ class HandTracker:
                                "too_few_markers", "tracking", 0, 0, None)
         previous, self._unexplained = self._unexplained, _NO_POINTS
         unexplained = np.zeros(n, dtype=bool)
-        shown = np.ones(n, dtype=bool)  # the points this frame's CNN calls saw
+        shown: np.ndarray | None = None  # the points this frame's CNN calls saw (None: all)
         # the cheapest rejected labeling: cost, labels, method, payload, and the labels it
         # started from (tracking's and the hand model's; None for a relabel from scratch)
         best: tuple[float, np.ndarray, str, Any, np.ndarray | None] | None = None
@@ -420,7 +420,7 @@ class HandTracker:
                 res = self.label_fn(pts, method=method, side=self.side, known=anchored)
                 answered.add(res.method)
                 calls += 1
-                shown = np.ones(n, dtype=bool)
+                shown = None
                 labels = _as_labels(res.labels, n, self.n_labels)
                 if carried_try is not None and np.array_equal(labels, carried_try[0]):
                     # the CNN (from scratch but for the anchors) agrees with tracking: two
