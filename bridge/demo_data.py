@@ -18,6 +18,11 @@ def _data(name: str) -> Path:
     return Path(str(resources.files("bridge").joinpath(f"data/{name}")))
 
 
+def demo_sides(hands: int) -> tuple[str, ...]:
+    """The demo hands replayed for one or two hands: the right one, or left and right."""
+    return SIDES if hands == 2 else ("right",)
+
+
 def demo_recordings(sides: tuple[str, ...] = SIDES) -> list[Path]:
     """The demo's TRC file of each side, in the order given."""
     return [_data(f"demo_{s}.trc") for s in sides]

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..demo_data import demo_calibrations, demo_recordings
+from ..demo_data import demo_calibrations, demo_recordings, demo_sides
 from ..pipeline import Pipeline, pinocchio_ik_factory
 from ..recordings import find_recordings, side_from_name
 from ..settings import BridgeSettings
@@ -46,10 +46,6 @@ from ..wire.convert import (
 from .monitor import frame_correct
 
 
-def _sides(hands: int) -> tuple[str, ...]:
-    return ("left", "right") if hands == 2 else ("right",)
-
-
 def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
             ghost_life: int = 1) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
@@ -57,7 +53,7 @@ def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
     """
     from ..labeling import Labeler
 
-    sides = _sides(hands)
+    sides = demo_sides(hands)
     calibrations = {s: str(p) for s, p in demo_calibrations(sides).items()}
     source = ReplaySource.from_paths(demo_recordings(sides),
                                      ReplayConfig(loop=True, occlusion_bursts=bursts,
@@ -97,7 +93,7 @@ def hand_groups(folders: list[str | Path], hands: int) -> list[list[Path]]:
         if side is not None:
             take = path.with_name(path.name.lower().replace(side, "*"))
             by_take.setdefault(take, {})[side] = path
-    wanted = _sides(hands)
+    wanted = demo_sides(hands)
     return [[take[s] for s in wanted] for _, take in sorted(by_take.items())
             if all(s in take for s in wanted)]
 

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from ..demo_data import demo_calibrations
-from .pipeline_bench import default_data, default_sides, run_bench
+from ..demo_data import demo_calibrations, demo_sides
+from .pipeline_bench import default_data, run_bench
 
 TARGET_MS = 2.5
 """Issue 4's end-to-end p99 target at 240 Hz with two hands."""
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, help="write the report with its per-frame values")
     args = p.parse_args(argv)
     report = run_bench(default_data(args.hands), args.rate, args.hands, args.seconds, True,
-                       sweep=False, calibrations=demo_calibrations(default_sides(args.hands)),
+                       sweep=False, calibrations=demo_calibrations(demo_sides(args.hands)),
                        per_frame=True)
     report["machine"]["node"] = platform.node()
     if args.json:

@@ -52,7 +52,7 @@ from typing import Any
 import zenoh
 
 from ..cpus import pin_this_thread, start_on_own_core
-from ..demo_data import calibration_flags, demo_calibrations, demo_recordings
+from ..demo_data import calibration_flags, demo_calibrations, demo_recordings, demo_sides
 from ..keys import alive_key, status_key
 from ..zenoh_config import free_tcp_port, loopback_config
 from .monitor import PoseMonitor
@@ -63,14 +63,9 @@ MAX_SWEEP_HZ = 3840.0
 SWEEP_SECONDS = 2.0
 
 
-def default_sides(hands: int) -> tuple[str, ...]:
-    """The demo hands the bench replays by default: the right one, or left and right."""
-    return ("left", "right") if hands == 2 else ("right",)
-
-
 def default_data(hands: int) -> list[Path]:
     """The shipped demo recording of each default side."""
-    return demo_recordings(default_sides(hands))
+    return demo_recordings(demo_sides(hands))
 
 
 def _cli(*args: str) -> list[str]:
@@ -237,7 +232,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """``handbridge bench``: prints the report (and writes --json)."""
     data = [Path(p) for p in args.data] if args.data else default_data(args.hands)
-    calibrations = None if args.data else demo_calibrations(default_sides(args.hands))
+    calibrations = None if args.data else demo_calibrations(demo_sides(args.hands))
     if len(data) != args.hands:
         print(f"handbridge bench: --hands {args.hands} needs {args.hands} recording(s), "
               f"got {len(data)}", file=sys.stderr)
