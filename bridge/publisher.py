@@ -20,8 +20,8 @@ now instead of sending the backlog in a burst; ``PublishStats.restarts`` counts 
 
 Command line::
 
-    handbridge publish [zenoh flags] [--source-id ID] [--rate HZ] [--loop] [--occlusion-bursts]
-                       [--ghosts G] [--ghost-life N] [--seed S] [--truth] [--frames N]
+    handbridge publish [zenoh flags] [--source-id ID] [--rate HZ [--resample]] [--loop]
+                       [--occlusion-bursts] [--ghosts G] [--ghost-life N] [--seed S] [--truth] [--frames N]
                        [--block] [--wait-for-subscriber S] FILE [FILE2]
     handbridge publish [zenoh flags] --natnet SERVER [--natnet-local IP] [--natnet-unicast]
 """
@@ -216,6 +216,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--source-id", help="last chunk of the key (default: replay / natnet)")
     parser.add_argument("--rate", type=float, metavar="HZ", help="replay rate (default: file's)")
+    parser.add_argument(
+        "--resample", action="store_true",
+        help="interpolate the recording to --rate, so the hands move at their recorded speed "
+        "(a tracker at that rate); without it the recorded frames are sent at --rate",
+    )
     parser.add_argument("--loop", action="store_true", help="replay forever")
     parser.add_argument(
         "--occlusion-bursts", action="store_true", help="hide random markers for 5-60 frames"
@@ -272,8 +277,11 @@ def _source(args: argparse.Namespace) -> MarkerSource:
         return NatNetSource(args.natnet, args.natnet_local, multicast=not args.natnet_unicast)
     if not 1 <= len(args.files) <= 2:
         raise HandbridgeError(f"give one or two recording files, got {len(args.files)}")
+    if args.resample and args.rate is None:
+        raise HandbridgeError("--resample needs --rate (the rate to interpolate the recording to)")
     config = ReplayConfig(
         loop=args.loop,
+        resample_hz=args.rate if args.resample else None,
         occlusion_bursts=args.occlusion_bursts,
         occlusion_rate_hz=args.occlusion_rate,
         ghosts=args.ghosts,

@@ -197,6 +197,7 @@ def test_command_line_publishes(collector: Collector) -> None:
         (["nope.trc"], "nope.trc"),
         (["--mode", "router-ish", "x.trc"], "invalid choice"),
         (["--rate", "0", str(RIGHT)], "publish rate must be positive, got 0.0"),
+        (["--resample", str(RIGHT)], "--resample needs --rate"),
         (["--ghosts", "-1", str(RIGHT)], "must be >= 0"),
         (["--ghosts", "2", "--ghost-life", "0", str(RIGHT)], "ghost_life_frames"),
     ],

@@ -3,7 +3,7 @@
 ::
 
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
-                                           [--ghosts G] [--ghost-life N]
+                                           [--ghosts G] [--ghost-life N] [--rate HZ]
                                            [--data DIR ... --calibration FILE]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
@@ -12,7 +12,8 @@ shipped models and each hand's shipped IK calibration, the way the service's wor
 IK part, and the rest, best and median, for frames where every hand was tracked and for frames
 with a CNN call, and the share of frames labeled fully right (``monitor.frame_correct``, as
 the bench scores them). Times in ms from ``time.perf_counter_ns``. Deterministic but for the
-times: the same frames, bursts and labels on every run.
+times: the same frames, bursts and labels on every run. ``--rate HZ`` replays the recordings
+interpolated to that rate (``ReplayConfig.resample_hz``, as ``handbridge bench --resample``).
 
 ``--data`` replays other recordings instead, once each: every pair of files in the folders
 whose names differ only in "left" / "right" (one hand: the right files) through a fresh
@@ -47,9 +48,10 @@ from .monitor import frame_correct
 
 
 def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
-            ghost_life: int = 1) -> dict[str, np.ndarray]:
+            ghost_life: int = 1, rate_hz: float | None = None) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
-    whether every marker was labeled right: the demo recording, looped to `frames` frames.
+    whether every marker was labeled right: the demo recording (interpolated to rate_hz;
+    None: as recorded), looped to `frames` frames.
     """
     from ..labeling import Labeler
 
@@ -57,12 +59,14 @@ def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
     calibrations = {s: str(p) for s, p in demo_calibrations(sides).items()}
     source = ReplaySource.from_paths(demo_recordings(sides),
                                      ReplayConfig(loop=True, occlusion_bursts=bursts,
-                                                  ghosts=ghosts, ghost_life_frames=ghost_life))
+                                                  ghosts=ghosts, ghost_life_frames=ghost_life,
+                                                  resample_hz=rate_hz))
     return _replay(_pipeline(sides, calibrations, Labeler.from_models().label), source, frames)
 
 
 def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts: bool,
-                       ghosts: int = 0, ghost_life: int = 1) -> dict[str, np.ndarray]:
+                       ghosts: int = 0, ghost_life: int = 1,
+                       rate_hz: float | None = None) -> dict[str, np.ndarray]:
     """``measure`` over each group of recordings (one file per hand, sides from the names),
     each replayed once through a fresh Pipeline, the results concatenated.
     """
@@ -78,7 +82,8 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
         calibrations = {s: calibration for s in sides} if calibration else {}
         source = ReplaySource.from_paths(paths, ReplayConfig(occlusion_bursts=bursts,
                                                              ghosts=ghosts,
-                                                             ghost_life_frames=ghost_life))
+                                                             ghost_life_frames=ghost_life,
+                                                             resample_hz=rate_hz))
         parts.append(_replay(_pipeline(sides, calibrations, label), source, None))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
@@ -139,6 +144,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ghosts", type=int, default=0, help="ghost points a frame (the publisher's)")
     p.add_argument("--ghost-life", type=int, default=1, metavar="N",
                    help="each ghost lasts 1-N frames (the publisher's --ghost-life)")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="interpolate the recordings to this rate (default: as recorded)")
     p.add_argument("--data", nargs="+", metavar="DIR",
                    help="replay these folders' left/right recordings instead of the demo's")
     p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
@@ -152,10 +159,10 @@ def main(argv: list[str] | None = None) -> int:
                     f"{args.data}")
         print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
         r = measure_recordings(groups, args.calibration, args.occlusion_bursts, args.ghosts,
-                               args.ghost_life)
+                               args.ghost_life, args.rate)
     else:
         r = measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
-                    args.ghost_life)
+                    args.ghost_life, args.rate)
     skip = 10  # the first frames build caches
     for name, sel in (("tracking", ~r["cnn"]), ("with CNN", r["cnn"])):
         sel = sel.copy()

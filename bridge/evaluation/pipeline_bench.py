@@ -3,13 +3,16 @@
 ::
 
     handbridge bench [--data PATH ...] [--rate HZ] [--hands 1|2] [--seconds S]
-                     [--occlusion-bursts] [--json OUT]
+                     [--occlusion-bursts] [--json OUT] [--resample]
 
 The bridge (``handbridge serve``) and the publisher (``handbridge publish --truth``) run as
 subprocesses on a free 127.0.0.1 port; this process is the subscriber (``PoseMonitor``). The
 replay runs S seconds at HZ (looped, with truth), then the rate is doubled for 2 s runs until
 frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_hz_no_drops``
-(0 when the main run dropped frames already). Default data: the shipped demo recording
+(0 when the main run dropped frames already). ``--resample`` (beyond the issue's interface)
+interpolates the recordings to each run's rate (``handbridge publish --resample``): the hands
+move at their recorded speed, as a tracker at that rate would see them; without it a 120 Hz
+recording at 240 Hz is its frames at twice the speed. Default data: the shipped demo recording
 (han2018 User 4) with each hand's shipped IK calibration (``bridge.demo_data``); with other
 data the bridge calibrates each hand itself (``bridge.auto_calibration``).
 
@@ -111,15 +114,17 @@ class _Markers:
 
 
 def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float, bursts: bool,
-            seed: int = 0) -> int:
-    """Run ``handbridge publish`` to the end, connected to every endpoint; the frames it put
-    (its last "sent N frames" line), or RuntimeError when it fails.
+            seed: int = 0, resample: bool = False) -> int:
+    """Run ``handbridge publish`` to the end, connected to every endpoint (resample: the
+    recordings interpolated to rate); the frames it put (its last "sent N frames" line), or
+    RuntimeError when it fails.
     """
     frames = max(1, int(round(rate * seconds)))
     connect = [a for e in endpoints for a in ("--connect", e)]
     cmd = _cli("publish", *connect, "--source-id", SOURCE_ID, "--rate", f"{rate:g}",
                "--truth", "--loop", "--frames", str(frames), "--seed", str(seed),
-               *(["--occlusion-bursts"] if bursts else []), *map(str, data))
+               *(["--occlusion-bursts"] if bursts else []), *(["--resample"] if resample else []),
+               *map(str, data))
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60)
     counts = re.findall(r"sent (\d+) frames", done.stdout)
     if done.returncode != 0 or not counts:
@@ -130,8 +135,9 @@ def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float,
 def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts: bool,
               sweep: bool = True, progress: Any = print,
               calibrations: dict[str, Path] | None = None,
-              per_frame: bool = False) -> dict[str, Any]:
-    """The whole benchmark; returns the JSON report as a dict.
+              per_frame: bool = False, resample: bool = False) -> dict[str, Any]:
+    """The whole benchmark; returns the JSON report as a dict (resample: the recordings
+    interpolated to each run's rate).
 
     per_frame: also ``report["per_frame"]``, the main run's pose frames in arrival order:
     ``e2e_ms``, ``bridge_ms`` and ``cnn`` (some hand not tracked: a CNN call or another
@@ -155,7 +161,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             time.sleep(0.3)
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
-            sent = publish([endpoint, mine], data, rate, seconds, bursts)
+            sent = publish([endpoint, mine], data, rate, seconds, bursts, resample=resample)
             time.sleep(0.5)
             main = monitor.summary()
             frames = monitor.per_frame() if per_frame else None
@@ -167,7 +173,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             while sweep and max_rate and r <= MAX_SWEEP_HZ:
                 monitor.reset()
                 time.sleep(SWEEP_SECONDS / 4)  # a silence: the bridge takes it as a restart
-                swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1)
+                swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1,
+                                resample=resample)
                 time.sleep(0.3)
                 got = monitor.summary().frames_received
                 sweep_log.append({"rate_hz": r, "sent": swept, "received": got})
@@ -203,6 +210,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "hands": hands,
         "seconds": seconds,
         "occlusion_bursts": bursts,
+        "resampled": resample,
         "data": [str(p) for p in data],
         "calibration": ({side: str(p) for side, p in calibrations.items()} if calibrations
                         else "auto"),
@@ -215,7 +223,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Flags of ``handbridge bench`` (exactly the documented interface)."""
+    """Flags of ``handbridge bench`` (the documented interface, and --resample)."""
     parser.add_argument("--data", nargs="+", metavar="PATH",
                         help="recordings: one per hand (default: the shipped demo)")
     parser.add_argument("--rate", type=float, default=120.0, metavar="HZ",
@@ -227,6 +235,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--occlusion-bursts", action="store_true",
                         help="hide random markers for 5-60 frames, 3 bursts a second a hand")
     parser.add_argument("--json", metavar="OUT", help="write the report here")
+    parser.add_argument("--resample", action="store_true",
+                        help="interpolate the recordings to --rate (hands at their recorded "
+                        "speed) instead of sending their frames at --rate")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -242,7 +253,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts,
-                           calibrations=calibrations)
+                           calibrations=calibrations, resample=args.resample)
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         print(f"handbridge bench: {exc}", file=sys.stderr)
         return 1

@@ -85,3 +85,24 @@ class Recording:
         return [
             n for n, lab in zip(self.names, self.labels, strict=True) if lab not in markerset.names
         ]
+
+    def resampled(self, rate_hz: float) -> Recording:
+        """This recording at another frame rate: each marker's positions (mm) linearly
+        interpolated at the new frame times (frame k at k / rate_hz s, up to the last frame's
+        time), so the hand moves at its recorded speed; NaN where either neighbouring recorded
+        frame lacks the marker. The same frames when rate_hz is the recording's rate.
+        """
+        if not (np.isfinite(rate_hz) and rate_hz > 0):
+            raise RecordingError(f"resample rate must be positive, got {rate_hz}")
+        if round(rate_hz, 6) == round(self.rate_hz, 6) or len(self.frames) < 2:
+            return Recording(self.frames.copy(), list(self.names), self.rate_hz, self.path,
+                             self.side)
+        n = int(np.floor((len(self.frames) - 1) * rate_hz / self.rate_hz + 1e-9)) + 1
+        at = np.arange(n) * (self.rate_hz / rate_hz)  # new frame times, in recorded frames
+        lo = np.minimum(at.astype(np.int64), len(self.frames) - 2)
+        w = (at - lo)[:, None, None]
+        frames = (1.0 - w) * self.frames[lo] + w * self.frames[lo + 1]  # NaN spreads
+        whole = np.rint(at).astype(np.int64)
+        exact = np.isclose(at, whole)
+        frames[exact] = self.frames[whole[exact]]  # a recorded frame: no neighbour needed
+        return Recording(frames, list(self.names), float(rate_hz), self.path, self.side)

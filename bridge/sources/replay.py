@@ -10,7 +10,9 @@ positions (over all frames) are closer than ``hand_separation_mm`` (default 250 
 recording is translated, by one constant vector for the whole replay, along the line between
 the two means (along +x when they coincide) until they are that far apart; han2018's left and
 right hands are already ~310 mm apart and stay where they are. The replay lasts as long as the
-shorter recording; ``loop`` restarts both.
+shorter recording; ``loop`` restarts both. ``resample_hz`` replays the recordings
+interpolated to that rate (``Recording.resampled``): a 120 Hz file at 240 Hz as a 240 Hz tracker
+would see the same hands, moving at their recorded speed, instead of its frames at twice the speed.
 
 Occlusion bursts: per hand and frame, a burst starts with probability
 ``occlusion_rate_hz / rate_hz``; it hides one random visible marker for a uniform 5-60 frames
@@ -52,6 +54,7 @@ class ReplayConfig:
     ghost_life_frames: int = 1
     seed: int = 0
     hand_separation_mm: float = 250.0
+    resample_hz: float | None = None
 
     def __post_init__(self) -> None:
         lo, hi = self.burst_frames
@@ -65,6 +68,8 @@ class ReplayConfig:
                 f"occlusion_rate_hz ({self.occlusion_rate_hz}), ghosts ({self.ghosts}) and "
                 f"hand_separation_mm ({self.hand_separation_mm}) must be >= 0"
             )
+        if self.resample_hz is not None and not 0 < self.resample_hz < float("inf"):
+            raise SourceError(f"resample_hz must be positive, got {self.resample_hz!r}")
 
 
 class ReplaySource:
@@ -84,6 +89,8 @@ class ReplaySource:
             raise SourceError(f"replay takes one or two recordings, got {len(recordings)}")
         self.config = config or ReplayConfig()
         self.markerset = markerset or default_markerset()
+        if self.config.resample_hz is not None:
+            recordings = [r.resampled(self.config.resample_hz) for r in recordings]
         rates = {round(r.rate_hz, 6) for r in recordings}
         if len(rates) > 1:
             raise SourceError(f"recordings have different frame rates: {sorted(rates)} Hz")

@@ -18,6 +18,12 @@ def test_tracking_frames_dominate_and_ik_is_part_of_the_time():
 
 
 @pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
+def test_a_resampled_replay_is_tracked_too():
+    r = measure(80, 1, bursts=False, rate_hz=240.0)  # 80 frames at 240 Hz: 40 recorded ones
+    assert len(r["total"]) == 80 and r["cnn"][1:].sum() == 0 and r["correct"].mean() > 0.95
+
+
+@pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
 def test_the_score_is_the_same_on_every_run():
     a, b = measure(40, 2, bursts=True), measure(40, 2, bursts=True)
     assert (a["correct"] == b["correct"]).all() and (a["cnn"] == b["cnn"]).all()

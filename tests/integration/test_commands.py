@@ -112,7 +112,9 @@ def test_bench_reports_the_documented_keys(tmp_path):
     mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     report = run_bench(default_data(2), rate=120.0, hands=2, seconds=2.0, bursts=True,
                        sweep=False, progress=lambda *_: None,
-                       calibrations=demo_calibrations(("left", "right")), per_frame=True)
+                       calibrations=demo_calibrations(("left", "right")), per_frame=True,
+                       resample=True)
+    assert report["resampled"] is True  # the publisher took --resample (a copy at 120 Hz)
     for key in ("frames_sent", "frames_received", "dropped", "frame_label_accuracy",
                 "e2e_ms_p50", "e2e_ms_p99", "bridge_ms_p50_tracking", "bridge_ms_p50_relabel",
                 "max_rate_hz_no_drops"):
@@ -142,5 +144,7 @@ def test_bench_takes_exactly_the_documented_flags():
     args = build_parser(argv).parse_args(argv)
     assert (args.data, args.rate, args.hands, args.seconds, args.occlusion_bursts, args.json) == (
         ["a.trc", "b.trc"], 240.0, 2, 3.0, True, "out.json")
+    assert args.resample is False  # the one flag beyond the issue's: off unless asked
+    assert build_parser(["bench"]).parse_args(["bench", "--resample"]).resample is True
     with pytest.raises(SystemExit):
         build_parser(["bench", "--hands", "3"]).parse_args(["bench", "--hands", "3"])

@@ -151,6 +151,18 @@ def test_loop_keeps_counting() -> None:
     np.testing.assert_array_equal(_rebuild(frames[8], 1), _rebuild(frames[0], 1))
 
 
+def test_resampled_replay_moves_the_hands_at_their_recorded_speed() -> None:
+    cfg = ReplayConfig(shuffle=False, resample_hz=240.0)
+    src = ReplaySource.from_paths([LEFT, RIGHT], cfg)
+    assert src.rate_hz == 240.0 and len(src) == 15  # 8 frames at 120 Hz: 7 gaps, 14 halves
+    frames = list(src)
+    recorded = list(ReplaySource.from_paths([LEFT, RIGHT], ReplayConfig(shuffle=False)))
+    np.testing.assert_array_equal(_rebuild(frames[2], 2), _rebuild(recorded[1], 2))
+    halfway = (_rebuild(recorded[0], 2) + _rebuild(recorded[1], 2)) / 2.0
+    np.testing.assert_allclose(_rebuild(frames[1], 2), halfway)
+    assert frames[1].timestamp_ns == round(1e9 / 240.0)
+
+
 @pytest.mark.parametrize(
     "make,match",
     [
@@ -162,6 +174,7 @@ def test_loop_keeps_counting() -> None:
         (lambda r: ReplayConfig(burst_frames=(10, 5)), "burst_frames"),
         (lambda r: ReplayConfig(ghosts=-1), "must be >= 0"),
         (lambda r: ReplayConfig(ghost_life_frames=0), "ghost_life_frames"),
+        (lambda r: ReplayConfig(resample_hz=0.0), "resample_hz must be positive"),
     ],
 )  # fmt: skip
 def test_bad_setups(make, match: str) -> None:
