@@ -21,8 +21,8 @@ now instead of sending the backlog in a burst; ``PublishStats.restarts`` counts 
 Command line::
 
     handbridge publish [zenoh flags] [--source-id ID] [--rate HZ [--resample]] [--loop]
-                       [--occlusion-bursts] [--ghosts G] [--ghost-life N] [--seed S] [--truth] [--frames N]
-                       [--block] [--wait-for-subscriber S] FILE [FILE2]
+                       [--occlusion-bursts] [--ghosts G] [--ghost-life N] [--seed S] [--truth]
+                       [--frames N] [--block] [--wait-for-subscriber S] FILE [FILE2]
     handbridge publish [zenoh flags] --natnet SERVER [--natnet-local IP] [--natnet-unicast]
 """
 

@@ -87,7 +87,7 @@ class Recording:
         ]
 
     def resampled(self, rate_hz: float) -> Recording:
-        """This recording at another frame rate: each marker's positions (mm) linearly
+        """The recording at another frame rate: each marker's positions (mm) linearly
         interpolated at the new frame times (frame k at k / rate_hz s, up to the last frame's
         time), so the hand moves at its recorded speed; NaN where either neighbouring recorded
         frame lacks the marker. The same frames when rate_hz is the recording's rate.

@@ -12,8 +12,9 @@ NAMES = ["A", "B"]
 
 
 def _moving(frames: int = 5) -> Recording:
-    """Two markers moving at constant velocity, 120 Hz, mm: A by (1, 0, 0), B by (0, 2, 0)
-    a frame."""
+    """Two markers moving at constant velocity, 120 Hz, mm: A by (1, 0, 0) a frame, B by
+    (0, 2, 0).
+    """
     k = np.arange(frames, dtype=float)[:, None]
     a = np.hstack([k, np.zeros_like(k), np.zeros_like(k)])
     b = np.hstack([np.full_like(k, 50.0), 2.0 * k, np.zeros_like(k)])
