@@ -17,6 +17,8 @@ Otherwise it appends the frame to a
 bounded queue (``queue_size``, default 6); when that is full the oldest frame is dropped and
 counted as ``skipped``, so a slow frame never builds latency; the worker thread takes the queue.
 One frame is in work at a time, in arrival order: ordering, the Pipeline and publishing.
+With ``cpu_latency_us`` set the bridge holds a CPU latency request while it runs
+(``bridge.cpu_latency``: idle cores wake faster; its state is the ``cpu_latency`` counter).
 Failure modes (each counted, logged at most once per ``log_interval_s``, and the service keeps
 running): docs/service.md.
 """
@@ -38,6 +40,7 @@ import numpy as np
 import zenoh
 
 from . import __version__
+from .cpu_latency import CpuLatencyRequest
 from .errors import HandbridgeError, MalformedFrame, ServiceConfigError
 from .keys import alive_key, last_chunk, markers_key, poses_key, status_key
 from .markerset import default_markerset
@@ -181,6 +184,8 @@ class BridgeService:
         self._worker: threading.Thread | None = None
         self._decls: list[Any] = []
         self.started_unix_ns = 0
+        self.cpu_latency = (None if settings.cpu_latency_us is None
+                            else CpuLatencyRequest(settings.cpu_latency_us))
 
     # -- life cycle -------------------------------------------------------------------------
     def __enter__(self) -> BridgeService:
@@ -195,6 +200,8 @@ class BridgeService:
         s = self.settings
         self._session = zenoh.open(self.zenoh_config)
         try:
+            if self.cpu_latency is not None:
+                self.cpu_latency.hold()  # refused: logged, in the status, served without
             others = self._live_bridges()
             if s.bridge_id in others:
                 raise BridgeConflict(
@@ -247,6 +254,8 @@ class BridgeService:
         if self._session is not None:
             self._session.close()
             self._session = None
+        if self.cpu_latency is not None:
+            self.cpu_latency.release()
 
     def _live_bridges(self) -> set[str]:
         replies = self._session.liveliness().get(alive_key("*"), timeout=0.5)
@@ -324,6 +333,7 @@ class BridgeService:
             latency_ms_p99=self.latency_ms(99), sources=list(self._sources),
             models=list(self.models), calibration=self.calibration_text(),
             version=__version__, bridge_id=self.settings.bridge_id, ik_backend=self.ik_backend(),
+            cpu_latency="off" if self.cpu_latency is None else self.cpu_latency.state,
         )
         return out
 
@@ -530,6 +540,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--calibration-left", metavar="FILE", help="the left hand's own")
     parser.add_argument("--calibration-right", metavar="FILE", help="the right hand's own")
     parser.add_argument("--no-ik", action="store_true", help="publish labeled markers only")
+    parser.add_argument("--cpu-latency-us", type=int, metavar="US",
+                        help="hold a CPU latency request (Linux PM QoS) while serving: idle "
+                        "cores wake within US microseconds (0: they poll; needs root or "
+                        "access to /dev/cpu_dma_latency)")
     parser.add_argument("--seconds", type=float, help="stop after this long (tests, demos)")
     add_zenoh_arguments(parser)
 
@@ -548,6 +562,7 @@ def settings_from_args(args: argparse.Namespace) -> BridgeSettings:
         "calibration": getattr(args, "calibration", None),
         "calibration_left": getattr(args, "calibration_left", None),
         "calibration_right": getattr(args, "calibration_right", None),
+        "cpu_latency_us": getattr(args, "cpu_latency_us", None),
     }
     data.update({k: v for k, v in flags.items() if v is not None})
     sides = getattr(args, "sides", None)

@@ -24,6 +24,8 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "restart_gap_s": 0.5,           # silence after which any frame number starts afresh
       "latency_window": 2000,         # frames in the latency percentiles
       "log_interval_s": 5.0,          # at most one warning per kind in this time
+      "cpu_latency_us": null,         # hold a CPU latency request of this many us while
+                                      #   serving (bridge.cpu_latency; 0: idle cores poll)
       "tracker": {...},               # bridge.tracking.TrackerConfig fields
       "split": {...}                  # bridge.tracking.SplitConfig fields (not "sides")
     }
@@ -74,6 +76,7 @@ class BridgeSettings:
     restart_gap_s: float = 0.5
     latency_window: int = 2000
     log_interval_s: float = 5.0
+    cpu_latency_us: int | None = None
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     split: SplitConfig = field(default_factory=SplitConfig)
 
@@ -110,6 +113,11 @@ class BridgeSettings:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
                 raise ServiceConfigError(f"{name} must be a number >= 0, got {value!r}")
+        value = self.cpu_latency_us
+        if value is not None and (not isinstance(value, int) or isinstance(value, bool)
+                                  or not 0 <= value < 2**31):
+            raise ServiceConfigError(f"cpu_latency_us must be null or an integer >= 0 "
+                                     f"(microseconds), got {value!r}")
         for name in ("ik", "block"):
             if not isinstance(getattr(self, name), bool):
                 raise ServiceConfigError(f"{name} must be true or false, got "

@@ -33,3 +33,40 @@ def test_a_high_cnn_share_is_put_down_to_ghosts_or_to_the_calibration(caplog):
     ghosts, calibration = (r.getMessage() for r in caplog.records)
     assert "ghosts or reflections" in ghosts and "90 %" in ghosts
     assert "calibrate" in calibration and "ghosts" not in calibration
+
+
+def test_the_cpu_latency_request_is_held_while_the_service_runs(tmp_path, monkeypatch):
+    import functools
+    import struct
+
+    from bridge import service as service_module
+    from bridge.cpu_latency import CpuLatencyRequest
+    from bridge.zenoh_config import free_tcp_port, loopback_config
+
+    device = tmp_path / "cpu_dma_latency"
+    device.write_bytes(b"")
+    monkeypatch.setattr(service_module, "CpuLatencyRequest",
+                        functools.partial(CpuLatencyRequest, device=str(device)))
+    assert BridgeService(BridgeSettings(), zenoh.Config(), print,
+                         warm_up=False).counters_dict()["cpu_latency"] == "off"
+    conf = loopback_config(listen=[f"tcp/127.0.0.1:{free_tcp_port()}"])
+    service = BridgeService(BridgeSettings(cpu_latency_us=0), conf, print, warm_up=False)
+    with service:
+        assert service.counters_dict()["cpu_latency"] == "held 0 us"
+        assert struct.unpack("=i", device.read_bytes()) == (0,)
+    assert service.counters_dict()["cpu_latency"] == "released"
+
+
+def test_serve_flags_override_the_settings_file(tmp_path):
+    from bridge.cli import build_parser
+    from bridge.service import settings_from_args
+
+    path = tmp_path / "bridge.json"
+    path.write_text('{"bridge_id": "lab", "method": "pca", "cpu_latency_us": 50}')
+    argv = ["serve", "--settings", str(path), "--method", "multi", "--hands", "2",
+            "--cpu-latency-us", "0"]
+    s = settings_from_args(build_parser(argv).parse_args(argv))
+    assert (s.bridge_id, s.method, s.sides, s.cpu_latency_us) == (
+        "lab", "multi", ("left", "right"), 0)
+    plain = settings_from_args(build_parser(["serve"]).parse_args(["serve"]))
+    assert plain.cpu_latency_us is None and plain.sides == ("right",)

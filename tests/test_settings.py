@@ -42,6 +42,8 @@ def test_toml(tmp_path):
     ({"bridge_id": "a/b"}, "a/b"),
     ({"ik": "yes"}, "'yes'"),
     ({"tracker": {"gate_mm": -1}}, "-1"),
+    ({"cpu_latency_us": -5}, "cpu_latency_us"),
+    ({"cpu_latency_us": 2.5}, "cpu_latency_us"),
 ])
 def test_bad_settings_name_the_key_or_value(data, match):
     with pytest.raises(ServiceConfigError, match=match):

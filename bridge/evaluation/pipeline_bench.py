@@ -3,7 +3,7 @@
 ::
 
     handbridge bench [--data PATH ...] [--rate HZ] [--hands 1|2] [--seconds S]
-                     [--occlusion-bursts] [--json OUT] [--resample]
+                     [--occlusion-bursts] [--json OUT] [--resample] [--cpu-latency-us US]
 
 The bridge (``handbridge serve``) and the publisher (``handbridge publish --truth``) run as
 subprocesses on a free 127.0.0.1 port; this process is the subscriber (``PoseMonitor``). The
@@ -12,7 +12,9 @@ frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_h
 (0 when the main run dropped frames already). ``--resample`` (beyond the issue's interface)
 interpolates the recordings to each run's rate (``handbridge publish --resample``): the hands
 move at their recorded speed, as a tracker at that rate would see them; without it a 120 Hz
-recording at 240 Hz is its frames at twice the speed. Default data: the shipped demo recording
+recording at 240 Hz is its frames at twice the speed. ``--cpu-latency-us US`` starts the bridge
+with ``--cpu-latency-us US`` (``bridge.cpu_latency``; the request holds for every core, the
+publisher's and this process's too). Default data: the shipped demo recording
 (han2018 User 4) with each hand's shipped IK calibration (``bridge.demo_data``); with other
 data the bridge calibrates each hand itself (``bridge.auto_calibration``).
 
@@ -135,9 +137,10 @@ def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float,
 def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts: bool,
               sweep: bool = True, progress: Any = print,
               calibrations: dict[str, Path] | None = None,
-              per_frame: bool = False, resample: bool = False) -> dict[str, Any]:
+              per_frame: bool = False, resample: bool = False,
+              cpu_latency_us: int | None = None) -> dict[str, Any]:
     """The whole benchmark; returns the JSON report as a dict (resample: the recordings
-    interpolated to each run's rate).
+    interpolated to each run's rate; cpu_latency_us: the bridge's ``--cpu-latency-us``).
 
     per_frame: also ``report["per_frame"]``, the main run's pose frames in arrival order:
     ``e2e_ms``, ``bridge_ms`` and ``cnn`` (some hand not tracked: a CNN call or another
@@ -146,12 +149,14 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     # peers do not forward to each other: the publisher connects to the bridge and to us
     mine = f"tcp/127.0.0.1:{free_tcp_port()}"
-    cal = calibration_flags(calibrations) if calibrations else []
+    flags = calibration_flags(calibrations) if calibrations else []
+    if cpu_latency_us is not None:
+        flags += ["--cpu-latency-us", str(cpu_latency_us)]
     # the bridge on a core of its own; this thread, its Zenoh session and the publishers it
     # starts on the others
     bridge, split, own_cores = start_on_own_core(lambda: subprocess.Popen(
         _cli("serve", "--listen", endpoint, "--bridge-id", BRIDGE_ID, "--hands", str(hands),
-             *cal),
+             *flags),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     ))
     try:
@@ -211,6 +216,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "seconds": seconds,
         "occlusion_bursts": bursts,
         "resampled": resample,
+        "cpu_latency_us": cpu_latency_us,
         "data": [str(p) for p in data],
         "calibration": ({side: str(p) for side, p in calibrations.items()} if calibrations
                         else "auto"),
@@ -223,7 +229,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Flags of ``handbridge bench`` (the documented interface, and --resample)."""
+    """Flags of ``handbridge bench`` (the documented interface, --resample, --cpu-latency-us)."""
     parser.add_argument("--data", nargs="+", metavar="PATH",
                         help="recordings: one per hand (default: the shipped demo)")
     parser.add_argument("--rate", type=float, default=120.0, metavar="HZ",
@@ -238,6 +244,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resample", action="store_true",
                         help="interpolate the recordings to --rate (hands at their recorded "
                         "speed) instead of sending their frames at --rate")
+    parser.add_argument("--cpu-latency-us", type=int, metavar="US",
+                        help="the bridge holds a CPU latency request of US microseconds "
+                        "(handbridge serve --cpu-latency-us)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -253,7 +262,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     try:
         report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts,
-                           calibrations=calibrations, resample=args.resample)
+                           calibrations=calibrations, resample=args.resample,
+                           cpu_latency_us=args.cpu_latency_us)
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         print(f"handbridge bench: {exc}", file=sys.stderr)
         return 1

@@ -144,7 +144,8 @@ def test_bench_takes_exactly_the_documented_flags():
     args = build_parser(argv).parse_args(argv)
     assert (args.data, args.rate, args.hands, args.seconds, args.occlusion_bursts, args.json) == (
         ["a.trc", "b.trc"], 240.0, 2, 3.0, True, "out.json")
-    assert args.resample is False  # the one flag beyond the issue's: off unless asked
-    assert build_parser(["bench"]).parse_args(["bench", "--resample"]).resample is True
+    assert args.resample is False and args.cpu_latency_us is None  # beyond the issue's: off
+    extra = build_parser(["bench"]).parse_args(["bench", "--resample", "--cpu-latency-us", "0"])
+    assert extra.resample is True and extra.cpu_latency_us == 0
     with pytest.raises(SystemExit):
         build_parser(["bench", "--hands", "3"]).parse_args(["bench", "--hands", "3"])

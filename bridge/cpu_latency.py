@@ -1,0 +1,85 @@
+"""A CPU latency request (Linux PM QoS, ``/dev/cpu_dma_latency``) held while the bridge runs.
+
+An idle core sleeps in an idle state, and a frame that arrives then waits for it to wake up.
+While a process holds the device open with a value written to it, the kernel keeps every core
+out of the idle states that take longer than that to leave (kernel documentation, "PM Quality
+Of Service Interface"); 0 us leaves only polling: an idle core spins, the wake-up costs
+nothing, and the core draws its full power while idle (a VM's vCPU stays busy on its host).
+Closing the device, or the process ending, withdraws the request.
+
+``handbridge serve --cpu-latency-us N`` holds one (setting ``cpu_latency_us``). Writing needs
+root or access to the device (``chmod``/a udev rule); where it cannot be held (another OS, no
+permission) the bridge says why in its log and in its status and runs without it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import struct
+from dataclasses import dataclass
+
+log = logging.getLogger(__name__)
+DEVICE = "/dev/cpu_dma_latency"
+
+
+@dataclass
+class CpuLatencyRequest:
+    """A request for idle-state exit latencies of at most max_us microseconds on every core.
+
+    ``hold()`` opens the device and writes the value; ``release()`` closes it (idempotent).
+    ``state`` says what happened: "held N us", "refused: <why>" or "released".
+    """
+
+    max_us: int
+    device: str = DEVICE
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.max_us, int) and 0 <= self.max_us < 2**31):
+            raise ValueError(f"cpu latency must be an integer of microseconds >= 0, "
+                             f"got {self.max_us!r}")
+        self._fd: int | None = None
+        self.state = "not held"
+
+    @property
+    def held(self) -> bool:
+        """Whether the request is in force (the device open with the value written)."""
+        return self._fd is not None
+
+    def hold(self) -> bool:
+        """Open the device and write the request (a native 32-bit int); whether it holds."""
+        if self._fd is not None:
+            return True
+        try:
+            fd = os.open(self.device, os.O_WRONLY)
+        except OSError as exc:
+            return self._refused(exc)
+        try:
+            os.write(fd, struct.pack("=i", self.max_us))
+        except OSError as exc:
+            os.close(fd)
+            return self._refused(exc)
+        self._fd = fd
+        self.state = f"held {self.max_us} us"
+        log.info("CPU latency request of %d us held (%s)", self.max_us, self.device)
+        return True
+
+    def release(self) -> None:
+        """Withdraw the request (nothing when not held)."""
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+            self.state = "released"
+
+    def _refused(self, exc: OSError) -> bool:
+        self.state = f"refused: {exc.strerror or exc} ({self.device})"
+        log.warning("cannot hold a CPU latency request of %d us: %s; running without it",
+                    self.max_us, self.state)
+        return False
+
+    def __enter__(self) -> CpuLatencyRequest:
+        self.hold()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
