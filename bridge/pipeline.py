@@ -10,7 +10,9 @@ Per hand and frame the state is: ``tracked`` / ``relabeled`` with the IK pose of
 the smallest IK residual) with the last good pose; ``lost`` with no pose (also for a hand whose
 labeling raised a HandbridgeError, counted in ``labeling_errors``). A cloud of 4 or more points
 spanning less than ``min_extent_mm`` (points sent in metres but labeled millimetres) gives
-every hand ``lost`` and counts as ``unit_suspect``.
+every hand ``lost`` and counts as ``unit_suspect``. With ``TrackerConfig.defer_confirmation``
+a hand whose tracked labels the check rejected goes out as tracked and its relabel waits for
+``Pipeline.confirm()``, which the caller runs after publishing (before the next frame).
 """
 
 from __future__ import annotations
@@ -120,6 +122,7 @@ class Pipeline:
         self.markerset = markerset or default_markerset()
         self._sources: dict[str, _SourceHands] = {}
         self._spare: _SourceHands | None = None
+        self._deferred: list[_SourceHands] = []  # sources with a relabel left to confirm
 
     def warm_up(self) -> float:
         """Build the first source's hands and run the labeler and IK once; seconds it took.
@@ -198,6 +201,8 @@ class Pipeline:
             frames = hands.scene.update(pts, raw.tracker_timestamp_ns)
             info.labeling_errors = hands.scene.errors - errors
             out = tuple(self._hand_out(hands, f, info) for f in frames)
+            if any(f.result.deferred for f in frames):
+                self._deferred.append(hands)
             info.unlabeled_points = len(pts) - sum(int(h.marker_valid.sum()) for h in out)
         frame = PoseFrame(
             source_id=raw.source_id,
@@ -208,6 +213,19 @@ class Pipeline:
             hands=out,
         )
         return frame, info
+
+    def confirm(self) -> FrameInfo:
+        """The relabels the last frames deferred (``TrackerConfig.defer_confirmation``), run
+        after their poses went out and before the next frame: their CNN calls and labeling
+        errors (the rest of the FrameInfo zero).
+        """
+        info = FrameInfo()
+        pending, self._deferred = self._deferred, []
+        for hands in pending:
+            errors = hands.scene.errors
+            info.cnn_calls += hands.scene.confirm()
+            info.labeling_errors += hands.scene.errors - errors
+        return info
 
     def _hand_out(self, hands: _SourceHands, f: HandFrame, info: FrameInfo) -> HandPoseOut:
         res = f.result

@@ -16,7 +16,9 @@ bridge's own latency figures leave that wait out (the subscriber's end-to-end ti
 Otherwise it appends the frame to a
 bounded queue (``queue_size``, default 6); when that is full the oldest frame is dropped and
 counted as ``skipped``, so a slow frame never builds latency; the worker thread takes the queue.
-One frame is in work at a time, in arrival order: ordering, the Pipeline and publishing.
+One frame is in work at a time, in arrival order: ordering, the Pipeline and publishing, then
+the relabels the frame deferred (``TrackerConfig.defer_confirmation``, off by default:
+``Pipeline.confirm``), before the next frame.
 With ``cpu_latency_us`` set the bridge holds a CPU latency request while it runs
 (``bridge.cpu_latency``: idle cores wake faster; its state is the ``cpu_latency`` counter).
 Failure modes (each counted, logged at most once per ``log_interval_s``, and the service keeps
@@ -432,9 +434,6 @@ class BridgeService:
             self._count("labeling_errors", info.labeling_errors)
         if info.unlabeled_points:
             self._count("unlabeled_points", info.unlabeled_points)
-        shares = self._cnn_share.add(info.cnn_calls, info.unlabeled_points)
-        if shares is not None and not self.pipeline.calibrating():
-            self._warn_cnn_share(*shares)
         pub = self._publisher(raw.source_id)
         t_pub = time.time_ns()
         payload = encode_pose_frame(_with_publish_time(frame, t_pub))
@@ -448,6 +447,14 @@ class BridgeService:
                 c.states[h.state] = c.states.get(h.state, 0) + 1
             self._latency_ns[self._n_latency % len(self._latency_ns)] = t_done - t_recv
             self._n_latency += 1
+        later = self.pipeline.confirm()  # deferred relabels, after the poses went out
+        if later.cnn_calls or later.labeling_errors:
+            with self._lock:
+                self.counters.relabels += later.cnn_calls
+                self.counters.labeling_errors += later.labeling_errors
+        shares = self._cnn_share.add(info.cnn_calls + later.cnn_calls, info.unlabeled_points)
+        if shares is not None and not self.pipeline.calibrating():
+            self._warn_cnn_share(*shares)
 
     def _warn_cnn_share(self, share: float, ghosts: float) -> None:
         """Log why so many frames needed the CNN: ghosts when most frames had points no hand

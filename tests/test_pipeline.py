@@ -185,3 +185,45 @@ def test_calibrating_is_true_while_a_hand_collects_frames_for_its_calibration(re
             pipe.process(raw, 0)
         assert pipe.calibrating() is expected
 
+
+
+class _RejectOnce:
+    """A HandIK whose check rejects the labeling of one frame (tracker time reject_s)."""
+
+    def __init__(self, reject_s: float) -> None:
+        self.reject_s, self.frame_time_s = reject_s, 0.0
+
+    def check(self, markers_mm):
+        return abs(self.frame_time_s - self.reject_s) > 1e-6, 1.0, None
+
+    def pose(self, result):
+        empty = np.zeros(0)
+        return {"ok": True, "joint_angles_rad": empty, "wrist_position_m": empty,
+                "wrist_orientation_xyzw": empty, "openxr_positions_m": empty,
+                "openxr_orientations_xyzw": empty, "ik_residual_mm": 0.0, "ik_iterations": 0}
+
+    def reset(self) -> None:
+        pass
+
+
+def test_a_deferred_relabel_runs_in_confirm_after_the_frame(reference_labeler, demo_frames):
+    from bridge.tracking.tracker import TrackerConfig
+
+    settings = BridgeSettings(sides=("left", "right"),
+                              tracker=TrackerConfig(defer_confirmation=True))
+    frames = raw_frames(demo_frames, 10, np.random.default_rng(5))
+    reject_s = frames[6][0].tracker_timestamp_ns * 1e-9
+    pipe = Pipeline(settings, reference_labeler.label, lambda side: _RejectOnce(reject_s))
+    for k, (raw, truth) in enumerate(frames):
+        calls = reference_labeler.calls
+        pose, info = pipe.process(raw, 0)
+        assert frame_correct(raw.points_mm, truth, pose)
+        in_frame = reference_labeler.calls - calls
+        later = pipe.confirm()
+        if k == 6:  # both hands' checks reject: both go out tracked, the CNN runs after
+            assert info.cnn_calls == in_frame == 0
+            assert [h.state for h in pose.hands] == ["tracked", "tracked"]
+            assert later.cnn_calls == 2 and reference_labeler.calls == calls + 2
+        elif k > 0:
+            assert later.cnn_calls == 0
+    assert pipe.confirm().cnn_calls == 0

@@ -113,7 +113,7 @@ def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str],
 
 def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[str, np.ndarray]:
     """Run the source's frames (the first `frames`; None: all) through pipe, as ``measure``."""
-    total, ik_part, cnn, correct = [], [], [], []
+    total, ik_part, cnn, correct, after, confirmed = [], [], [], [], [], []
     for k, frame in enumerate(source):
         if frames is not None and k >= frames:
             break
@@ -126,12 +126,17 @@ def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[st
         encode_pose_frame(pose)
         total.append(time.perf_counter_ns() - t0)
         ik_part.append(pipe.ik_totals()[1] - ik_before)
+        t1 = time.perf_counter_ns()
+        later = pipe.confirm()
+        after.append(time.perf_counter_ns() - t1)
         cnn.append(info.cnn_calls > 0)
+        confirmed.append(later.cnn_calls > 0)
         truth = MarkerTruthOut("cost", frame.frame_number, frame.truth_labels, frame.truth_hand,
                                source.hand_sides)
         correct.append(frame_correct(frame.points_mm, truth, pose))
     return {"total": np.array(total), "ik": np.array(ik_part), "cnn": np.array(cnn),
-            "correct": np.array(correct)}
+            "correct": np.array(correct), "after": np.array(after),
+            "confirmed": np.array(confirmed)}
 
 
 def main(argv: list[str] | None = None) -> int:

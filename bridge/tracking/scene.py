@@ -84,11 +84,28 @@ class SceneTracker:
             try:
                 result = tracker.update(points_mm[idx], t_ns)
             except HandbridgeError as exc:  # e.g. a hand cloud the labeler refuses
-                log.debug("%s hand: %s", side, exc)
-                self.errors += 1
-                tracker.reset()
+                self._failed(side, exc)
                 result = TrackResult(np.full(len(idx), -1, dtype=np.int64),
                                      np.full((tracker.n_labels, 3), np.nan), "lost", "tracking",
                                      0, 0, None)
             frames.append(HandFrame(side, idx, result))
         return frames
+
+    def confirm(self) -> int:
+        """Run every hand's deferred relabel (``HandTracker.confirm``); the CNN calls it took.
+        A hand whose labeler raises there is reset (and counted in ``errors``).
+        """
+        calls = 0
+        for side, tracker in self.trackers.items():
+            try:
+                result = tracker.confirm()
+            except HandbridgeError as exc:
+                self._failed(side, exc)
+                continue
+            calls += result.cnn_calls if result is not None else 0
+        return calls
+
+    def _failed(self, side: str, exc: HandbridgeError) -> None:
+        log.debug("%s hand: %s", side, exc)
+        self.errors += 1
+        self.trackers[side].reset()

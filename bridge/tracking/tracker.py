@@ -17,8 +17,9 @@ to the rejected tracked one is accepted: two independent labelings agreeing outv
 so is one that agrees with it on every label but those the shape test doubted. When every
 labeling fails, the partial relabel is tried without the worst of its new labels, then the
 cheapest labeling without its worst-fitting points; a hand's frame calls the CNN at most
-``max_cnn_calls`` times. Positions are millimetres in the tracker's right-handed frame; times
-nanoseconds.
+``max_cnn_calls`` times. With ``defer_confirmation`` a rejected tracked labeling is returned at
+once and that relabel waits for ``confirm()`` (after the frame is published). Positions are
+millimetres in the tracker's right-handed frame; times nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -137,6 +138,16 @@ class TrackerConfig:
     User 4 capture2 98.21 -> 98.23 % (1 call: 92.7 % with ghosts, but the demo 99.08 % and
     capture2 97.82 % without). Tried and not kept: one more CNN call without the worst-fitting
     point (+0.8 points with lasting ghosts, but their p99 7.9 -> 12.6 ms).
+    defer_confirmation: a tracked labeling (no new points for the CNN) that the check
+    rejects is returned at once, marked ``deferred``, with the tracked state and the check's
+    solve, and the relabel that confirms or corrects it runs in ``confirm()``: the service
+    calls it after publishing the frame, and ``update`` calls it first if nobody did. The
+    CNN leaves the frame's latency, and a correction reaches the next frame instead of this
+    one. ``frame_cost`` (two hands, bursts), off -> on: frames with a CNN call in the frame
+    1.75 -> 0.67 % and 99.33 -> 99.25 % right on the demo replay; interpolated to 240 Hz
+    1.71 -> 0.50 % and 99.46 -> 99.50 %; User 4 capture2 3.53 -> 1.98 % and 98.23 -> 97.90 %;
+    with 2 ghosts a frame 91.25 -> 91.00 %; one hand 99.38 -> 99.29 %. Off by default: a
+    labeling the check caught goes out for a frame (capture2 loses a third of a point).
     """
 
     gate_mm: float = 35.0
@@ -158,6 +169,7 @@ class TrackerConfig:
     reacquire_ratio: float = 1.5
     drop_worst: int = 2
     max_cnn_calls: int = 2
+    defer_confirmation: bool = False
     ghost_model_mm: float = 25.0
     ghost_persist_mm: float = 20.0
 
@@ -204,6 +216,8 @@ class TrackResult(NamedTuple):
     (no points). method: "tracking" or the CNN method
     of the new labels. relabeled: points labeled by the CNN this frame. cnn_calls: labeler
     calls this frame. check: the payload of the check on the returned labels (None if none ran).
+    deferred: the check rejected these tracked labels and the relabel that confirms or
+    corrects them waits for ``HandTracker.confirm`` (``TrackerConfig.defer_confirmation``).
     """
 
     labels: np.ndarray
@@ -213,6 +227,7 @@ class TrackResult(NamedTuple):
     relabeled: int
     cnn_calls: int
     check: Any
+    deferred: bool = False
 
 
 class _ShapeStats:
@@ -305,6 +320,7 @@ class HandTracker:
         self._unexplained = _NO_POINTS  # last frame's points the hand model could not explain
         self._snapshot: np.ndarray | None = None
         self._frames_since_snapshot = 0
+        self._deferred: _Deferred | None = None  # a rejected tracked labeling to confirm
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -315,6 +331,7 @@ class HandTracker:
         self._ghosts = np.empty((0, 3))
         self._unexplained = _NO_POINTS
         self._model_mm = None
+        self._deferred = None
 
     @property
     def tracked(self) -> np.ndarray:
@@ -353,6 +370,8 @@ class HandTracker:
                 np.empty(0, dtype=np.int64), np.full((self.n_labels, 3), np.nan), "lost",
                 "tracking", 0, 0, None,
             )
+        if self._deferred is not None:
+            self.confirm()  # the last frame's relabel before this frame's tracking
         cfg = self.config
         calls = 0
         labels: np.ndarray | None = None
@@ -407,6 +426,36 @@ class HandTracker:
                     labels, payload = fixed
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload,
                                         shown)
+                if cfg.defer_confirmation and calls == 0 and n >= cfg.min_points:
+                    self._deferred = _Deferred(pts, t_ns, best, carried_try, found, doubted)
+                    return TrackResult(labels, self._markers(labels, pts), state, method,
+                                       relabeled, 0, payload, deferred=True)
+        return self._relabel(pts, t_ns, calls, best, carried_try, found, doubted, shown)
+
+    def confirm(self) -> TrackResult | None:
+        """Run the relabel a deferred frame waits for (None when none waits): the CNN from
+        scratch but for the anchors, as ``update`` would have, and keep its outcome as that
+        frame's track (the tracked labels when it agrees, its own when they pass the check,
+        a reset when nothing does). The returned result is that outcome; its labels were not
+        published (the deferred ones were).
+        """
+        d, self._deferred = self._deferred, None
+        if d is None:
+            return None
+        return self._relabel(d.points, d.t_ns, 0, d.best, d.carried_try, d.found, d.doubted,
+                             None)
+
+    def _relabel(self, pts: np.ndarray, t_ns: int, calls: int,
+                 best: tuple[float, np.ndarray, str, Any, np.ndarray | None] | None,
+                 carried_try: tuple[np.ndarray, str, str, int, Any] | None,
+                 found: np.ndarray | None, doubted: np.ndarray,
+                 shown: np.ndarray | None) -> TrackResult:
+        """The frame's labels from scratch (but for the anchors of a rejected tracked
+        labeling, carried_try), after `calls` CNN calls so far; the fallbacks when every
+        labeling fails the check (see the module docstring).
+        """
+        cfg = self.config
+        n = len(pts)
         if n >= cfg.min_points:
             answered: set[str] = set()
             # a doubted anchor is not kept: the CNN would have to agree with it
@@ -741,6 +790,20 @@ class HandTracker:
         else:
             self._ghost_age += 1
         return TrackResult(labels, markers, state, method, relabeled, calls, payload)
+
+
+class _Deferred(NamedTuple):
+    """What ``HandTracker.confirm`` needs of a frame whose rejected tracked labels went out:
+    its points (N, 3) mm, time (ns), the rejected labeling (``update``'s ``best`` and
+    ``carried_try``), the labels tracking and the hand model gave, the doubted points.
+    """
+
+    points: np.ndarray
+    t_ns: int
+    best: tuple[float, np.ndarray, str, Any, np.ndarray | None]
+    carried_try: tuple[np.ndarray, str, str, int, Any]
+    found: np.ndarray | None
+    doubted: np.ndarray
 
 
 _PERMUTATIONS = {k: list(permutations(range(k)))[1:] for k in range(2, 5)}

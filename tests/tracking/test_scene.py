@@ -75,3 +75,32 @@ def test_most_markers_of_a_hand_hidden_at_once_is_not_a_jump(demo_frames):
     frames["left"][20:, 4:16] = np.nan  # 12 of 19 hidden: the 7 left are where their track is
     right, calls = replay(frames)
     assert all(right) and calls == 2  # the first frame of each hand only
+
+
+def test_a_labeler_error_in_a_deferred_relabel_resets_that_hand_only(demo_frames):
+    from bridge.errors import InvalidFrame
+    from bridge.tracking.tracker import TrackerConfig
+
+    oracle = PositionOracle()
+    fail = {"now": False}
+
+    def label(points_mm, **kwargs):
+        if fail["now"]:
+            raise InvalidFrame("the labeler refuses this cloud")
+        return oracle.label(points_mm, **kwargs)
+
+    verdicts = {"left": True, "right": True}
+    trackers = {s: HandTracker(label, s, 19, TrackerConfig(defer_confirmation=True),
+                               check=lambda m, s=s: (verdicts[s], 1.0, None))
+                for s in ("left", "right")}
+    scene = SceneTracker(HandSplitter(NO_JUMP), trackers)
+    for f in range(6):
+        oracle.frame = {s: demo_frames[s][f] for s in ("left", "right")}
+        verdicts["right"] = f < 5  # frame 5: the right hand's tracked labels are rejected
+        cloud = np.concatenate([oracle.frame[s] for s in ("left", "right")])
+        hands = scene.update(cloud[np.isfinite(cloud[:, 0])], f * DT_NS)
+    assert [h.result.deferred for h in hands] == [False, True]
+    fail["now"] = True
+    assert scene.confirm() == 0 and scene.errors == 1
+    assert trackers["left"].is_tracking and not trackers["right"].is_tracking
+    assert scene.confirm() == 0 and scene.errors == 1  # nothing left

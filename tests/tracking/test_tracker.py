@@ -646,3 +646,64 @@ def test_bad_reacquire_settings_are_rejected(kwargs):
     with pytest.raises(TrackerConfigError):
         TrackerConfig(**kwargs)
 
+
+
+DEFER = TrackerConfig(defer_confirmation=True)
+
+
+def test_a_rejected_tracked_labeling_goes_out_at_once_and_is_confirmed_after(truth_labeler,
+                                                                             demo_frames):
+    verdicts = iter([True] * 5 + [False])
+    tracker = HandTracker(truth_labeler.label, "right", 19, DEFER,
+                          check=lambda m: (next(verdicts), 1.0, None))
+    acc, results = run(tracker, truth_labeler, demo_frames["right"][:6],
+                       np.random.default_rng(12))
+    assert acc == 1.0 and len(truth_labeler.calls) == 1  # the first frame's relabel only
+    assert results[5].deferred and results[5].state == "tracked" and results[5].cnn_calls == 0
+    confirmed = tracker.confirm()
+    assert len(truth_labeler.calls) == 2 and confirmed.cnn_calls == 1
+    assert confirmed.state == "tracked" and tracker.is_tracking  # the CNN agreed: kept
+    assert tracker.confirm() is None  # nothing left to confirm
+    assert not any(r.deferred for r in results[:5])
+
+
+def test_a_confirmation_that_relabels_is_what_the_next_frame_tracks(truth_labeler, demo_frames):
+    verdicts = iter([True] * 5 + [False, True] + [True] * 5)
+    tracker = HandTracker(truth_labeler.label, "right", 19, DEFER,
+                          check=lambda m: (next(verdicts), 1.0, None))
+    rng = np.random.default_rng(13)
+    run(tracker, truth_labeler, demo_frames["right"][:6], rng)
+    truth_labeler.wrong = lambda labels, method: np.where(labels == 6, -1, labels)  # IndexTip?
+    confirmed = tracker.confirm()
+    truth_labeler.wrong = None
+    assert confirmed.state == "relabeled" and confirmed.cnn_calls == 1
+    assert not tracker.tracked[6]  # the CNN's labels are the track now
+    _, later = run(tracker, truth_labeler, demo_frames["right"][6:7], rng, t0=6 * DT_NS)
+    # the next frame carries the other 18 labels; the point the CNN left out stays out (a
+    # ghost to the tracker, as any point a relabel leaves unlabeled)
+    assert later[0].state == "tracked" and 6 not in later[0].labels
+    assert (later[0].labels >= 0).sum() == 18
+
+
+def test_a_frame_after_an_unconfirmed_one_confirms_it_first(truth_labeler, demo_frames):
+    verdicts = iter([True] * 5 + [False] + [True] * 5)
+    tracker = HandTracker(truth_labeler.label, "right", 19, DEFER,
+                          check=lambda m: (next(verdicts), 1.0, None))
+    rng = np.random.default_rng(14)
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:6], rng)
+    assert results[5].deferred and len(truth_labeler.calls) == 1
+    p5, t5 = truth_labeler.points, truth_labeler.truth
+    p6, t6 = cloud(demo_frames["right"][6], rng)
+    truth_labeler.points, truth_labeler.truth = np.concatenate([p5, p6]), np.concatenate([t5, t6])
+    res = tracker.update(p6, 6 * DT_NS)
+    assert len(truth_labeler.calls) == 2  # frame 5's relabel, on frame 5's points, first
+    assert not res.deferred and res.state == "tracked" and np.array_equal(res.labels, t6)
+
+
+def test_without_deferral_the_relabel_runs_in_the_frame(truth_labeler, demo_frames):
+    verdicts = iter([True] * 5 + [False])
+    tracker = HandTracker(truth_labeler.label, "right", 19,
+                          check=lambda m: (next(verdicts), 1.0, None))
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:6], np.random.default_rng(12))
+    assert not results[5].deferred and results[5].cnn_calls == 1
+    assert tracker.confirm() is None
