@@ -4,6 +4,7 @@
 
     handbridge bench [--data PATH ...] [--rate HZ] [--hands 1|2] [--seconds S]
                      [--occlusion-bursts] [--json OUT] [--resample] [--cpu-latency-us US]
+                     [--settings FILE]
 
 The bridge (``handbridge serve``) and the publisher (``handbridge publish --truth``) run as
 subprocesses on a free 127.0.0.1 port; this process is the subscriber (``PoseMonitor``). The
@@ -14,9 +15,11 @@ interpolates the recordings to each run's rate (``handbridge publish --resample`
 move at their recorded speed, as a tracker at that rate would see them; without it a 120 Hz
 recording at 240 Hz is its frames at twice the speed. ``--cpu-latency-us US`` starts the bridge
 with ``--cpu-latency-us US`` (``bridge.cpu_latency``; the request holds for every core, the
-publisher's and this process's too). Default data: the shipped demo recording
-(han2018 User 4) with each hand's shipped IK calibration (``bridge.demo_data``); with other
-data the bridge calibrates each hand itself (``bridge.auto_calibration``).
+publisher's and this process's too); ``--settings FILE`` starts it with that settings file
+(``handbridge serve --settings``; the bench's hands and calibrations go on top). Default
+data: the shipped demo recording (han2018 User 4) with each hand's shipped IK calibration
+(``bridge.demo_data``); with other data the bridge calibrates each hand itself
+(``bridge.auto_calibration``).
 
 On Linux with two or more cores the bridge gets the last core to itself and the publisher
 and this process (its main thread and the Zenoh threads it starts) share the others
@@ -138,9 +141,11 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
               sweep: bool = True, progress: Any = print,
               calibrations: dict[str, Path] | None = None,
               per_frame: bool = False, resample: bool = False,
-              cpu_latency_us: int | None = None) -> dict[str, Any]:
+              cpu_latency_us: int | None = None,
+              settings: Path | None = None) -> dict[str, Any]:
     """The whole benchmark; returns the JSON report as a dict (resample: the recordings
-    interpolated to each run's rate; cpu_latency_us: the bridge's ``--cpu-latency-us``).
+    interpolated to each run's rate; cpu_latency_us: the bridge's ``--cpu-latency-us``;
+    settings: its ``--settings`` file).
 
     per_frame: also ``report["per_frame"]``, the main run's pose frames in arrival order:
     ``e2e_ms``, ``bridge_ms`` and ``cnn`` (some hand not tracked: a CNN call or another
@@ -152,6 +157,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
     flags = calibration_flags(calibrations) if calibrations else []
     if cpu_latency_us is not None:
         flags += ["--cpu-latency-us", str(cpu_latency_us)]
+    if settings is not None:
+        flags += ["--settings", str(settings)]
     # the bridge on a core of its own; this thread, its Zenoh session and the publishers it
     # starts on the others
     bridge, split, own_cores = start_on_own_core(lambda: subprocess.Popen(
@@ -217,6 +224,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "occlusion_bursts": bursts,
         "resampled": resample,
         "cpu_latency_us": cpu_latency_us,
+        "bridge_settings": None if settings is None else str(settings),
         "data": [str(p) for p in data],
         "calibration": ({side: str(p) for side, p in calibrations.items()} if calibrations
                         else "auto"),
@@ -229,7 +237,9 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Flags of ``handbridge bench`` (the documented interface, --resample, --cpu-latency-us)."""
+    """Flags of ``handbridge bench``: the issue's interface, and --resample, --cpu-latency-us
+    and --settings.
+    """
     parser.add_argument("--data", nargs="+", metavar="PATH",
                         help="recordings: one per hand (default: the shipped demo)")
     parser.add_argument("--rate", type=float, default=120.0, metavar="HZ",
@@ -247,6 +257,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cpu-latency-us", type=int, metavar="US",
                         help="the bridge holds a CPU latency request of US microseconds "
                         "(handbridge serve --cpu-latency-us)")
+    parser.add_argument("--settings", metavar="FILE",
+                        help="the bridge's settings file (handbridge serve --settings)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -263,7 +275,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts,
                            calibrations=calibrations, resample=args.resample,
-                           cpu_latency_us=args.cpu_latency_us)
+                           cpu_latency_us=args.cpu_latency_us,
+                           settings=Path(args.settings) if args.settings else None)
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         print(f"handbridge bench: {exc}", file=sys.stderr)
         return 1

@@ -109,12 +109,18 @@ def test_demo_replays_ghosts_on_request():
 @needs_models
 @pytest.mark.slow
 def test_bench_reports_the_documented_keys(tmp_path):
+    settings = tmp_path / "bridge.json"
+    settings.write_text('{"tracker": {"defer_confirmation": true}}')
     mine = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
     report = run_bench(default_data(2), rate=120.0, hands=2, seconds=2.0, bursts=True,
                        sweep=False, progress=lambda *_: None,
                        calibrations=demo_calibrations(("left", "right")), per_frame=True,
-                       resample=True)
+                       resample=True, cpu_latency_us=50, settings=settings)
     assert report["resampled"] is True  # the publisher took --resample (a copy at 120 Hz)
+    # the bridge took --cpu-latency-us (held as root, refused elsewhere) and --settings
+    held = report["bridge_counters"]["cpu_latency"]
+    assert held == "held 50 us" or held.startswith("refused: "), held
+    assert report["bridge_settings"] == str(settings)
     for key in ("frames_sent", "frames_received", "dropped", "frame_label_accuracy",
                 "e2e_ms_p50", "e2e_ms_p99", "bridge_ms_p50_tracking", "bridge_ms_p50_relabel",
                 "max_rate_hz_no_drops"):
@@ -144,8 +150,9 @@ def test_bench_takes_exactly_the_documented_flags():
     args = build_parser(argv).parse_args(argv)
     assert (args.data, args.rate, args.hands, args.seconds, args.occlusion_bursts, args.json) == (
         ["a.trc", "b.trc"], 240.0, 2, 3.0, True, "out.json")
-    assert args.resample is False and args.cpu_latency_us is None  # beyond the issue's: off
-    extra = build_parser(["bench"]).parse_args(["bench", "--resample", "--cpu-latency-us", "0"])
-    assert extra.resample is True and extra.cpu_latency_us == 0
+    assert (args.resample, args.cpu_latency_us, args.settings) == (False, None, None)  # extras
+    extra = build_parser(["bench"]).parse_args(["bench", "--resample", "--cpu-latency-us", "0",
+                                                "--settings", "b.json"])
+    assert (extra.resample, extra.cpu_latency_us, extra.settings) == (True, 0, "b.json")
     with pytest.raises(SystemExit):
         build_parser(["bench", "--hands", "3"]).parse_args(["bench", "--hands", "3"])
