@@ -163,6 +163,13 @@ def test_resampled_replay_moves_the_hands_at_their_recorded_speed() -> None:
     assert frames[1].timestamp_ns == round(1e9 / 240.0)
 
 
+def test_recordings_of_different_rates_merge_once_resampled() -> None:
+    r = load_recording(RIGHT)
+    other = Recording(r.frames, r.names, 100.0, side="left")
+    src = ReplaySource([r, other], ReplayConfig(resample_hz=240.0))
+    assert src.rate_hz == 240.0 and len(src) == 15  # the shorter: 8 frames at 120 Hz
+
+
 @pytest.mark.parametrize(
     "make,match",
     [
