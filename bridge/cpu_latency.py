@@ -23,6 +23,11 @@ log = logging.getLogger(__name__)
 DEVICE = "/dev/cpu_dma_latency"
 
 
+def valid_us(value: object) -> bool:
+    """Whether value can be a request: an int (not a bool) of microseconds in [0, 2**31)."""
+    return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < 2**31
+
+
 @dataclass
 class CpuLatencyRequest:
     """A request for idle-state exit latencies of at most max_us microseconds on every core.
@@ -35,7 +40,7 @@ class CpuLatencyRequest:
     device: str = DEVICE
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.max_us, int) and 0 <= self.max_us < 2**31):
+        if not valid_us(self.max_us):
             raise ValueError(f"cpu latency must be an integer of microseconds >= 0, "
                              f"got {self.max_us!r}")
         self._fd: int | None = None
@@ -72,9 +77,10 @@ class CpuLatencyRequest:
             self.state = "released"
 
     def _refused(self, exc: OSError) -> bool:
-        self.state = f"refused: {exc.strerror or exc} ({self.device})"
+        why = f"{exc.strerror or exc} ({self.device})"
+        self.state = f"refused: {why}"
         log.warning("cannot hold a CPU latency request of %d us: %s; running without it",
-                    self.max_us, self.state)
+                    self.max_us, why)
         return False
 
     def __enter__(self) -> CpuLatencyRequest:

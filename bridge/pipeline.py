@@ -69,6 +69,10 @@ class FrameInfo:
     """Points of the cloud that no hand labeled (ghosts, reflections, a third hand)."""
     unit_suspect: bool = False
     labeling_errors: int = 0
+    deferred: int = 0
+    """Hands published before the relabel their rejected tracked labels wait for."""
+    overturned: int = 0
+    """Of the deferred relabels run (``Pipeline.confirm``), those that did not agree."""
 
 
 class _SourceHands:
@@ -122,7 +126,7 @@ class Pipeline:
         self.markerset = markerset or default_markerset()
         self._sources: dict[str, _SourceHands] = {}
         self._spare: _SourceHands | None = None
-        self._deferred: list[_SourceHands] = []  # sources with a relabel left to confirm
+        self._deferred: dict[str, _SourceHands] = {}  # sources with a relabel to confirm
 
     def warm_up(self) -> float:
         """Build the first source's hands and run the labeler and IK once; seconds it took.
@@ -187,7 +191,8 @@ class Pipeline:
                 hands = _SourceHands(self.settings, self.label_fn, self.markerset,
                                      self.ik_factory, self.side_fn)
             self._sources[raw.source_id] = hands
-        info = FrameInfo()
+        # relabels a caller left unconfirmed run first, at their own frame's time
+        info = self.confirm() if self._deferred else FrameInfo()
         pts = raw.points_mm
         n_markers = len(self.markerset)
         if len(pts) >= 4 and float(np.ptp(pts, axis=0).max()) < self.settings.min_extent_mm:
@@ -201,8 +206,9 @@ class Pipeline:
             frames = hands.scene.update(pts, raw.tracker_timestamp_ns)
             info.labeling_errors = hands.scene.errors - errors
             out = tuple(self._hand_out(hands, f, info) for f in frames)
-            if any(f.result.deferred for f in frames):
-                self._deferred.append(hands)
+            info.deferred = sum(f.result.deferred for f in frames)
+            if info.deferred:
+                self._deferred[raw.source_id] = hands
             info.unlabeled_points = len(pts) - sum(int(h.marker_valid.sum()) for h in out)
         frame = PoseFrame(
             source_id=raw.source_id,
@@ -215,16 +221,22 @@ class Pipeline:
         return frame, info
 
     def confirm(self) -> FrameInfo:
-        """The relabels the last frames deferred (``TrackerConfig.defer_confirmation``), run
-        after their poses went out and before the next frame: their CNN calls and labeling
-        errors (the rest of the FrameInfo zero).
+        """The relabels the last frame deferred (``TrackerConfig.defer_confirmation``), run
+        after its poses went out and before the next frame (``process`` runs them first if
+        nobody did): their CNN calls, labeling errors and how many did not agree with the
+        published labels (``overturned``); the rest of the FrameInfo zero.
         """
         info = FrameInfo()
-        pending, self._deferred = self._deferred, []
-        for hands in pending:
-            errors = hands.scene.errors
-            info.cnn_calls += hands.scene.confirm()
-            info.labeling_errors += hands.scene.errors - errors
+        pending, self._deferred = self._deferred, {}
+        for hands in pending.values():
+            for side, result in hands.scene.confirm().items():
+                if result is None:  # the labeler raised: the hand is lost, as in a frame
+                    info.labeling_errors += 1
+                    if side in hands.iks:
+                        hands.iks[side].reset()
+                    continue
+                info.cnn_calls += result.cnn_calls
+                info.overturned += result.state != "tracked"
         return info
 
     def _hand_out(self, hands: _SourceHands, f: HandFrame, info: FrameInfo) -> HandPoseOut:
@@ -246,11 +258,11 @@ class Pipeline:
             pose = hands.last_pose.get(f.side, _EMPTY_POSE)
         else:
             pose = ik.pose(res.check)
-            if pose.pop("ok", True):
-                hands.last_pose[f.side] = pose
-            else:
+            if not pose.pop("ok", True):
                 state = "too_few_markers"
                 pose = hands.last_pose.get(f.side, _EMPTY_POSE)
+            elif not res.deferred:  # a solve the check rejected is no "last good pose"
+                hands.last_pose[f.side] = pose
         method = "tracking" if res.method == "tracking" else res.method
         return HandPoseOut(
             side=f.side,

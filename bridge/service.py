@@ -18,7 +18,7 @@ bounded queue (``queue_size``, default 6); when that is full the oldest frame is
 counted as ``skipped``, so a slow frame never builds latency; the worker thread takes the queue.
 One frame is in work at a time, in arrival order: ordering, the Pipeline and publishing, then
 the relabels the frame deferred (``TrackerConfig.defer_confirmation``, off by default:
-``Pipeline.confirm``), before the next frame.
+``Pipeline.confirm``; outside the frame's latency figures), before the next frame.
 With ``cpu_latency_us`` set the bridge holds a CPU latency request while it runs
 (``bridge.cpu_latency``: idle cores wake faster; its state is the ``cpu_latency`` counter).
 Failure modes (each counted, logged at most once per ``log_interval_s``, and the service keeps
@@ -93,6 +93,10 @@ class Counters:
     relabels: int = 0
     unlabeled_points: int = 0
     """Points no hand labeled (ghosts, reflections), summed over the frames."""
+    deferred: int = 0
+    """Hands published before the relabel of their rejected tracked labels (defer_confirmation)."""
+    deferred_overturned: int = 0
+    """Of those, the relabels that did not agree (the next frame carries theirs)."""
     malformed_reasons: dict[str, int] = field(default_factory=dict)
     states: dict[str, int] = field(default_factory=dict)
 
@@ -434,24 +438,26 @@ class BridgeService:
             self._count("labeling_errors", info.labeling_errors)
         if info.unlabeled_points:
             self._count("unlabeled_points", info.unlabeled_points)
-        pub = self._publisher(raw.source_id)
-        t_pub = time.time_ns()
-        payload = encode_pose_frame(_with_publish_time(frame, t_pub))
-        pub.put(payload)
-        t_done = time.time_ns()
+        try:
+            pub = self._publisher(raw.source_id)
+            t_pub = time.time_ns()
+            payload = encode_pose_frame(_with_publish_time(frame, t_pub))
+            pub.put(payload)
+            t_done = time.time_ns()
+        finally:  # deferred relabels run after the poses went out (or failed to)
+            later = self.pipeline.confirm()
+            with self._lock:
+                c = self.counters
+                c.relabels += info.cnn_calls + later.cnn_calls
+                c.labeling_errors += later.labeling_errors
+                c.deferred += info.deferred
+                c.deferred_overturned += later.overturned
         with self._lock:
-            c = self.counters
             c.published += 1
-            c.relabels += info.cnn_calls
             for h in frame.hands:
                 c.states[h.state] = c.states.get(h.state, 0) + 1
             self._latency_ns[self._n_latency % len(self._latency_ns)] = t_done - t_recv
             self._n_latency += 1
-        later = self.pipeline.confirm()  # deferred relabels, after the poses went out
-        if later.cnn_calls or later.labeling_errors:
-            with self._lock:
-                self.counters.relabels += later.cnn_calls
-                self.counters.labeling_errors += later.labeling_errors
         shares = self._cnn_share.add(info.cnn_calls + later.cnn_calls, info.unlabeled_points)
         if shares is not None and not self.pipeline.calibrating():
             self._warn_cnn_share(*shares)

@@ -44,6 +44,7 @@ from typing import Any
 
 import tomllib
 
+from .cpu_latency import valid_us
 from .errors import ServiceConfigError, TrackerConfigError
 from .keys import check_id
 from .tracking.hands import SIDES, SplitConfig
@@ -114,8 +115,7 @@ class BridgeSettings:
             if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
                 raise ServiceConfigError(f"{name} must be a number >= 0, got {value!r}")
         value = self.cpu_latency_us
-        if value is not None and (not isinstance(value, int) or isinstance(value, bool)
-                                  or not 0 <= value < 2**31):
+        if value is not None and not valid_us(value):
             raise ServiceConfigError(f"cpu_latency_us must be null or an integer >= 0 "
                                      f"(microseconds), got {value!r}")
         for name in ("ik", "block"):

@@ -30,7 +30,14 @@ def test_a_device_that_cannot_be_opened_is_refused_with_the_reason(tmp_path: Pat
     req.release()
 
 
-@pytest.mark.parametrize("bad", [-1, 2**31, 1.5, "0"])
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="no /dev/full")
+def test_a_device_that_opens_but_takes_no_write_is_refused_and_closed() -> None:
+    req = CpuLatencyRequest(0, "/dev/full")  # opens for writing, every write fails (ENOSPC)
+    assert not req.hold() and not req.held
+    assert req.state.startswith("refused: No space left on device")
+
+
+@pytest.mark.parametrize("bad", [-1, 2**31, 1.5, "0", True])
 def test_a_bad_value_is_refused(bad) -> None:
     with pytest.raises(ValueError, match="microseconds"):
         CpuLatencyRequest(bad)

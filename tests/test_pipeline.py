@@ -221,9 +221,35 @@ def test_a_deferred_relabel_runs_in_confirm_after_the_frame(reference_labeler, d
         in_frame = reference_labeler.calls - calls
         later = pipe.confirm()
         if k == 6:  # both hands' checks reject: both go out tracked, the CNN runs after
-            assert info.cnn_calls == in_frame == 0
+            assert info.cnn_calls == in_frame == 0 and info.deferred == 2
             assert [h.state for h in pose.hands] == ["tracked", "tracked"]
             assert later.cnn_calls == 2 and reference_labeler.calls == calls + 2
+            assert later.overturned == 0  # the CNN agreed with both
         elif k > 0:
-            assert later.cnn_calls == 0
+            assert later.cnn_calls == 0 and info.deferred == 0
     assert pipe.confirm().cnn_calls == 0
+
+
+def test_a_relabel_left_unconfirmed_runs_before_the_next_frame(reference_labeler, demo_frames):
+    from bridge.tracking.tracker import TrackerConfig
+
+    settings = BridgeSettings(sides=("left", "right"),
+                              tracker=TrackerConfig(defer_confirmation=True))
+    frames = raw_frames(demo_frames, 8, np.random.default_rng(6))
+    reject_s = frames[5][0].tracker_timestamp_ns * 1e-9
+    iks = {}
+    pipe = Pipeline(settings, reference_labeler.label,
+                    lambda side: iks.setdefault(side, _RejectOnce(reject_s)))
+    for raw, _ in frames[:6]:
+        _, info = pipe.process(raw, 0)
+    assert info.deferred == 2
+    seen, confirm = [], pipe.confirm
+
+    def spy():  # the relabel's checks must see frame 5's time, not frame 6's
+        seen.extend(ik.frame_time_s for ik in iks.values())
+        return confirm()
+
+    pipe.confirm = spy
+    _, info = pipe.process(frames[6][0], 0)  # nobody called confirm()
+    assert info.cnn_calls == 2 and info.deferred == 0
+    assert seen == [reject_s, reject_s]

@@ -189,6 +189,18 @@ def test_command_line_publishes(collector: Collector) -> None:
     assert (collector.truths[0].labels == -1).sum() == 2
 
 
+def test_command_line_resamples_to_the_rate(collector: Collector) -> None:
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "bridge.cli", "publish", "--connect", collector.endpoint,
+           "--source-id", "cli", "--rate", "240", "--resample", "--wait-for-subscriber", "10",
+           "--block", str(RIGHT)]  # fmt: skip
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=env)
+    assert out.returncode == 0, out.stderr
+    assert "done: sent 15 frames" in out.stdout  # 8 frames at 120 Hz, interpolated to 240 Hz
+    collector.wait(15)
+    assert sorted(collector.frames) == list(range(15))
+
+
 @pytest.mark.parametrize(
     "argv,match",
     [

@@ -3,7 +3,7 @@
 ::
 
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
-                                           [--ghosts G] [--ghost-life N] [--rate HZ]
+                                           [--ghosts G] [--ghost-life N] [--rate HZ] [--defer]
                                            [--data DIR ... --calibration FILE]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
@@ -14,6 +14,8 @@ with a CNN call, and the share of frames labeled fully right (``monitor.frame_co
 the bench scores them). Times in ms from ``time.perf_counter_ns``. Deterministic but for the
 times: the same frames, bursts and labels on every run. ``--rate HZ`` replays the recordings
 interpolated to that rate (``ReplayConfig.resample_hz``, as ``handbridge bench --resample``).
+``--defer`` turns ``TrackerConfig.defer_confirmation`` on: a frame's time then ends with its
+encoding, and the relabels it deferred (``Pipeline.confirm``, run right after) are printed apart.
 
 ``--data`` replays other recordings instead, once each: every pair of files in the folders
 whose names differ only in "left" / "right" (one hand: the right files) through a fresh
@@ -37,7 +39,7 @@ from ..pipeline import Pipeline, pinocchio_ik_factory
 from ..recordings import find_recordings, side_from_name
 from ..settings import BridgeSettings
 from ..sources import ReplayConfig, ReplaySource
-from ..tracking.tracker import LabelFn
+from ..tracking.tracker import LabelFn, TrackerConfig
 from ..wire.convert import (
     MarkerTruthOut,
     decode_marker_frame,
@@ -48,7 +50,8 @@ from .monitor import frame_correct
 
 
 def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
-            ghost_life: int = 1, rate_hz: float | None = None) -> dict[str, np.ndarray]:
+            ghost_life: int = 1, rate_hz: float | None = None,
+            defer: bool = False) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
     whether every marker was labeled right: the demo recording (interpolated to rate_hz;
     None: as recorded), looped to `frames` frames.
@@ -61,12 +64,13 @@ def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
                                      ReplayConfig(loop=True, occlusion_bursts=bursts,
                                                   ghosts=ghosts, ghost_life_frames=ghost_life,
                                                   resample_hz=rate_hz))
-    return _replay(_pipeline(sides, calibrations, Labeler.from_models().label), source, frames)
+    return _replay(_pipeline(sides, calibrations, Labeler.from_models().label, defer), source,
+                   frames)
 
 
 def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts: bool,
-                       ghosts: int = 0, ghost_life: int = 1,
-                       rate_hz: float | None = None) -> dict[str, np.ndarray]:
+                       ghosts: int = 0, ghost_life: int = 1, rate_hz: float | None = None,
+                       defer: bool = False) -> dict[str, np.ndarray]:
     """``measure`` over each group of recordings (one file per hand, sides from the names),
     each replayed once through a fresh Pipeline, the results concatenated.
     """
@@ -84,7 +88,7 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
                                                              ghosts=ghosts,
                                                              ghost_life_frames=ghost_life,
                                                              resample_hz=rate_hz))
-        parts.append(_replay(_pipeline(sides, calibrations, label), source, None))
+        parts.append(_replay(_pipeline(sides, calibrations, label, defer), source, None))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
@@ -103,11 +107,13 @@ def hand_groups(folders: list[str | Path], hands: int) -> list[list[Path]]:
             if all(s in take for s in wanted)]
 
 
-def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str],
-              label_fn: LabelFn) -> Pipeline:
-    """The service's Pipeline for these hands (calibration files by side; others none)."""
-    settings = BridgeSettings(sides=sides, **{f"calibration_{s}": p
-                                              for s, p in calibrations.items()})
+def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str], label_fn: LabelFn,
+              defer: bool = False) -> Pipeline:
+    """The service's Pipeline for these hands (calibration files by side; others none; defer:
+    ``TrackerConfig.defer_confirmation``).
+    """
+    settings = BridgeSettings(sides=sides, tracker=TrackerConfig(defer_confirmation=defer),
+                              **{f"calibration_{s}": p for s, p in calibrations.items()})
     return Pipeline(settings, label_fn, pinocchio_ik_factory(settings))
 
 
@@ -151,6 +157,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="each ghost lasts 1-N frames (the publisher's --ghost-life)")
     p.add_argument("--rate", type=float, metavar="HZ",
                    help="interpolate the recordings to this rate (default: as recorded)")
+    p.add_argument("--defer", action="store_true",
+                   help="defer the relabel of a rejected tracked labeling (defer_confirmation)")
     p.add_argument("--data", nargs="+", metavar="DIR",
                    help="replay these folders' left/right recordings instead of the demo's")
     p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
@@ -164,10 +172,10 @@ def main(argv: list[str] | None = None) -> int:
                     f"{args.data}")
         print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
         r = measure_recordings(groups, args.calibration, args.occlusion_bursts, args.ghosts,
-                               args.ghost_life, args.rate)
+                               args.ghost_life, args.rate, args.defer)
     else:
         r = measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
-                    args.ghost_life, args.rate)
+                    args.ghost_life, args.rate, args.defer)
     skip = 10  # the first frames build caches
     for name, sel in (("tracking", ~r["cnn"]), ("with CNN", r["cnn"])):
         sel = sel.copy()
@@ -178,8 +186,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:9s} {sel.sum():5d} frames, {args.hands} hand(s): whole best {t.min():.3f} "
               f"median {np.median(t):.3f} ms | IK best {i.min():.3f} median {np.median(i):.3f} "
               f"ms | rest best {(t - i).min():.3f} median {np.median(t - i):.3f} ms")
+    if r["confirmed"].any():
+        a = r["after"][r["confirmed"]] * 1e-6
+        print(f"deferred  {r['confirmed'].sum():5d} frames: the relabel after the frame median "
+              f"{np.median(a):.3f} max {a.max():.3f} ms")
     print(f"frames fully right: {r['correct'].mean():.2%} of {len(r['correct'])}; "
-          f"CNN called in {r['cnn'].mean():.2%}")
+          f"CNN called in {r['cnn'].mean():.2%} in the frame, "
+          f"{r['confirmed'].mean():.2%} after it")
     return 0
 
 

@@ -90,12 +90,13 @@ class Recording:
         """The recording at another frame rate: each marker's positions (mm) linearly
         interpolated at the new frame times (frame k at k / rate_hz s, up to the last frame's
         time), so the hand moves at its recorded speed; NaN where either neighbouring recorded
-        frame lacks the marker. The same frames when rate_hz is the recording's rate.
+        frame lacks the marker. The same frames when rate_hz is the recording's rate (or there
+        are fewer than two), at rate_hz.
         """
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise RecordingError(f"resample rate must be positive, got {rate_hz}")
         if round(rate_hz, 6) == round(self.rate_hz, 6) or len(self.frames) < 2:
-            return Recording(self.frames.copy(), list(self.names), self.rate_hz, self.path,
+            return Recording(self.frames.copy(), list(self.names), float(rate_hz), self.path,
                              self.side)
         n = int(np.floor((len(self.frames) - 1) * rate_hz / self.rate_hz + 1e-9)) + 1
         at = np.arange(n) * (self.rate_hz / rate_hz)  # new frame times, in recorded frames
@@ -103,6 +104,6 @@ class Recording:
         w = (at - lo)[:, None, None]
         frames = (1.0 - w) * self.frames[lo] + w * self.frames[lo + 1]  # NaN spreads
         whole = np.rint(at).astype(np.int64)
-        exact = np.isclose(at, whole)
+        exact = np.abs(at - whole) < 1e-9  # absolute: frame indices grow, the ratio does not
         frames[exact] = self.frames[whole[exact]]  # a recorded frame: no neighbour needed
         return Recording(frames, list(self.names), float(rate_hz), self.path, self.side)

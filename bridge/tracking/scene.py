@@ -91,19 +91,22 @@ class SceneTracker:
             frames.append(HandFrame(side, idx, result))
         return frames
 
-    def confirm(self) -> int:
-        """Run every hand's deferred relabel (``HandTracker.confirm``); the CNN calls it took.
-        A hand whose labeler raises there is reset (and counted in ``errors``).
+    def confirm(self) -> dict[str, TrackResult | None]:
+        """Run every hand's deferred relabel (``HandTracker.confirm``): {side: its outcome} for
+        each hand that had one; None where the labeler raised (that hand is reset and counted
+        in ``errors``).
         """
-        calls = 0
+        out: dict[str, TrackResult | None] = {}
         for side, tracker in self.trackers.items():
             try:
                 result = tracker.confirm()
             except HandbridgeError as exc:
                 self._failed(side, exc)
+                out[side] = None
                 continue
-            calls += result.cnn_calls if result is not None else 0
-        return calls
+            if result is not None:
+                out[side] = result
+        return out
 
     def _failed(self, side: str, exc: HandbridgeError) -> None:
         log.debug("%s hand: %s", side, exc)

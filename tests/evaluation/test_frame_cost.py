@@ -24,6 +24,15 @@ def test_a_resampled_replay_is_tracked_too():
 
 
 @pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
+def test_deferred_relabels_leave_the_frame_and_run_after_it():
+    now, later = measure(200, 2, bursts=False), measure(200, 2, bursts=False, defer=True)
+    # the fast pinky at frames 193-196: the check rejects the tracked labels, the CNN agrees
+    assert now["cnn"][193:196].all() and not now["confirmed"].any()
+    assert not later["cnn"][193:196].any() and later["confirmed"][193:196].all()
+    assert (later["after"][later["confirmed"]] > 0).all()
+
+
+@pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
 def test_the_score_is_the_same_on_every_run():
     a, b = measure(40, 2, bursts=True), measure(40, 2, bursts=True)
     assert (a["correct"] == b["correct"]).all() and (a["cnn"] == b["cnn"]).all()

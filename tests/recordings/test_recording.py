@@ -51,6 +51,26 @@ def test_the_same_rate_is_a_copy() -> None:
     assert rec.frames[0, 1, 0] == 50.0
 
 
+def test_a_rate_that_is_no_multiple_interpolates_between_the_right_frames() -> None:
+    r = _moving(6).resampled(240.0 * 100.0 / 120.0)  # 120 Hz to 200 Hz: 0.6 recorded frames
+    assert len(r) == 9  # 5 recorded gaps / 0.6
+    np.testing.assert_allclose(r.frames[:, 0, 0], np.arange(9) * 0.6)
+
+
+def test_a_long_recording_keeps_interpolating() -> None:
+    rec = _moving(120_001)  # 1000 s at 120 Hz: frame indices far beyond any relative tolerance
+    r = rec.resampled(240.0)
+    np.testing.assert_allclose(r.frames[-4:, 0, 0], [119_998.5, 119_999.0, 119_999.5,
+                                                     120_000.0])
+
+
+@pytest.mark.parametrize("frames", [0, 1])
+def test_too_short_to_interpolate_is_the_same_frames_at_the_new_rate(frames: int) -> None:
+    rec = Recording(np.zeros((frames, 2, 3)), NAMES, 120.0, side="right")
+    r = rec.resampled(240.0)
+    assert r.rate_hz == 240.0 and len(r) == frames
+
+
 @pytest.mark.parametrize("bad", [0.0, -5.0, float("nan"), float("inf")])
 def test_a_bad_rate_is_refused(bad: float) -> None:
     with pytest.raises(RecordingError, match="resample rate must be positive"):

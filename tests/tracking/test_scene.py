@@ -101,6 +101,6 @@ def test_a_labeler_error_in_a_deferred_relabel_resets_that_hand_only(demo_frames
         hands = scene.update(cloud[np.isfinite(cloud[:, 0])], f * DT_NS)
     assert [h.result.deferred for h in hands] == [False, True]
     fail["now"] = True
-    assert scene.confirm() == 0 and scene.errors == 1
+    assert scene.confirm() == {"right": None} and scene.errors == 1
     assert trackers["left"].is_tracking and not trackers["right"].is_tracking
-    assert scene.confirm() == 0 and scene.errors == 1  # nothing left
+    assert scene.confirm() == {} and scene.errors == 1  # nothing left
