@@ -121,6 +121,9 @@ def test_bench_reports_the_documented_keys(tmp_path):
     held = report["bridge_counters"]["cpu_latency"]
     assert held == "held 50 us" or held.startswith("refused: "), held
     assert report["bridge_settings"] == str(settings)
+    counters = report["bridge_counters"]  # the fast pinky at frames 193-195: deferred relabels
+    assert counters["deferred"] >= 3 or report["frames_sent"] < 197, counters
+    assert 0 <= counters["deferred_overturned"] <= counters["deferred"]
     for key in ("frames_sent", "frames_received", "dropped", "frame_label_accuracy",
                 "e2e_ms_p50", "e2e_ms_p99", "bridge_ms_p50_tracking", "bridge_ms_p50_relabel",
                 "max_rate_hz_no_drops"):
