@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from ..pipeline import Pipeline, pinocchio_ik_factory
 from ..recordings import find_recordings, side_from_name
 from ..settings import BridgeSettings
 from ..sources import ReplayConfig, ReplaySource
-from ..tracking.tracker import LabelFn, TrackerConfig
+from ..tracking.tracker import TrackerConfig
 from ..wire.convert import (
     MarkerTruthOut,
     decode_marker_frame,
@@ -47,6 +48,9 @@ from ..wire.convert import (
     encode_pose_frame,
 )
 from .monitor import frame_correct
+
+if TYPE_CHECKING:  # bridge.labeling imports ONNX Runtime (about 1 s): only where it labels
+    from ..labeling import Labeler
 
 
 def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
@@ -64,8 +68,7 @@ def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
                                      ReplayConfig(loop=True, occlusion_bursts=bursts,
                                                   ghosts=ghosts, ghost_life_frames=ghost_life,
                                                   resample_hz=rate_hz))
-    return _replay(_pipeline(sides, calibrations, Labeler.from_models().label, defer), source,
-                   frames)
+    return _replay(_pipeline(sides, calibrations, Labeler.from_models(), defer), source, frames)
 
 
 def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts: bool,
@@ -79,7 +82,7 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
     if not groups:
         raise ValueError("no recordings to replay")
 
-    label = Labeler.from_models().label
+    labeler = Labeler.from_models()
     parts = []
     for paths in groups:
         sides = tuple(side_from_name(p.name) or "right" for p in paths)
@@ -88,7 +91,7 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
                                                              ghosts=ghosts,
                                                              ghost_life_frames=ghost_life,
                                                              resample_hz=rate_hz))
-        parts.append(_replay(_pipeline(sides, calibrations, label, defer), source, None))
+        parts.append(_replay(_pipeline(sides, calibrations, labeler, defer), source, None))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
@@ -107,14 +110,16 @@ def hand_groups(folders: list[str | Path], hands: int) -> list[list[Path]]:
             if all(s in take for s in wanted)]
 
 
-def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str], label_fn: LabelFn,
+def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str], labeler: Labeler,
               defer: bool = False) -> Pipeline:
     """The service's Pipeline for these hands (calibration files by side; others none; defer:
-    ``TrackerConfig.defer_confirmation``).
+    ``TrackerConfig.defer_confirmation``), with the labeler's labels and sides, as
+    ``bridge.service.build_service`` makes it.
     """
     settings = BridgeSettings(sides=sides, tracker=TrackerConfig(defer_confirmation=defer),
                               **{f"calibration_{s}": p for s, p in calibrations.items()})
-    return Pipeline(settings, label_fn, pinocchio_ik_factory(settings))
+    return Pipeline(settings, labeler.label, pinocchio_ik_factory(settings),
+                    side_fn=labeler.side_of)
 
 
 def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[str, np.ndarray]:

@@ -28,6 +28,11 @@ matches each view's prediction to the points (bridge.labeling.matching):
 
 The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly as in training
 (bridge.train.dataset), so the networks see at run time the images they learnt on.
+
+A new hand's side test (``side_of``) runs the PCA view a PalmP search on the same points
+starts from; the last few such views are kept and a PalmP search takes its own once (the
+bridge's frame where both demo hands are found again: 8 -> 6 views, 7.2 -> 5.8 ms in process,
+the same labels).
 """
 
 from __future__ import annotations
@@ -64,6 +69,10 @@ MAX_EXCHANGES = 2
 """Most unlabeled points the ghost pass tries in place of their nearest labeled point (each a
 PalmP run). 4 ghosts, 1500 User 4 frames: 2 exchanges 92.68 % markers in 3.5 ms a frame,
 4 exchanges 93.09 % in 7.8 ms."""
+
+
+PCA_VIEWS_KEPT = 4
+"""PCA views remembered for a PalmP search on the same points (two hands, each side tried)."""
 
 
 class LabelResult(NamedTuple):
@@ -185,6 +194,9 @@ class Labeler:
         self.shape = ShapePrior.of(self.markerset)
         self.rng = np.random.default_rng(seed)
         self.times = StageTimes()
+        # PCA views of the last clouds labeled without known labels, by their points (mm,
+        # mirrored for a left hand): {points bytes: (view, predicted markers (M, 3) mm)}
+        self._pca_views: dict[bytes, tuple[View, np.ndarray]] = {}
 
     @classmethod
     def from_models(cls, models_dir: str | Path = DEFAULT_MODELS, threads: int = 1,
@@ -298,7 +310,7 @@ class Labeler:
     def _palmp(self, clouds: list[_Cloud]) -> None:
         tri = self.markerset.triad_indices
         known = [self._known_triad(c, tri) for c in clouds]
-        search = [c for c, k in zip(clouds, known) if k is None]
+        search = [c for c, k in zip(clouds, known) if k is None and not self._cached_pca(c)]
         self._views(search, "pca", [pca_frames(c.points[None]) for c in search], "pca",
                     keep_prediction=True)
         frames, fallback = [], []
@@ -454,6 +466,23 @@ class Labeler:
         s = np.clip(e @ sides / float(sides @ sides), 0.75, 1.35)
         return np.abs(e - s[:, None] * sides).max(axis=1)
 
+    def _remember_pca(self, c: _Cloud, view: View, predicted: np.ndarray) -> None:
+        """Keep c's PCA view (no known labels) for a PalmP search on the same points: the
+        side test (``side_of``) of a new hand runs the very view PalmP starts from.
+        """
+        self._pca_views[c.points.tobytes()] = (view, predicted)
+        while len(self._pca_views) > PCA_VIEWS_KEPT:
+            self._pca_views.pop(next(iter(self._pca_views)))
+
+    def _cached_pca(self, c: _Cloud) -> bool:
+        """Give c the PCA view remembered for its points, if any (whether it did)."""
+        hit = self._pca_views.pop(c.points.tobytes(), None)
+        if hit is None:
+            return False
+        view, c.predicted = hit
+        c.views.append(("pca", view))
+        return True
+
     def _rpa_frame(self, points: np.ndarray) -> np.ndarray:
         return rpa_frame(points, self.rng, self.rpa_axes)
 
@@ -479,16 +508,21 @@ class Labeler:
         pred = self.models[model].predict(imgs)
         t2 = time.perf_counter_ns()
         scale = norm.mm_per_unit()[:, None]
-        world = image.from_image_frame(pred, fr, norm) if keep_prediction else None
+        remember = model == "pca" and all(len(f) == 1 for f in frames)  # one view a cloud
+        world = (image.from_image_frame(pred, fr, norm) if keep_prediction or remember
+                 else None)
         diff = (coords * scale)[:, :, None] - (pred * scale)[:, None]
         d2 = np.einsum("vpmk,vpmk->vpm", diff, diff)  # (views, points, markers) mm^2
         for v in range(len(fr)):
             c = clouds[owner[v]]
             n = len(c.points)
             m = assign(d2[v, :n], c.gate_mm, c.known)
-            c.views.append((method, View(m.labels, m.cost_mm2, d2[v, :n])))
-            if world is not None:
+            view = View(m.labels, m.cost_mm2, d2[v, :n])
+            c.views.append((method, view))
+            if keep_prediction:
                 c.predicted = world[v]
+            if remember and c.known is None:
+                self._remember_pca(c, view, world[v])
         t3 = time.perf_counter_ns()
         self.times.image_ns += t1 - t0
         self.times.inference_ns += t2 - t1

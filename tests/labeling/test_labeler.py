@@ -192,6 +192,23 @@ def test_side_of_tells_left_from_right_by_geometry(labeler, demo_frames):
     assert labeler.side_of(np.zeros((2, 3))) == ("right", 1.0)
 
 
+def test_palmp_after_side_of_reuses_its_pca_view_with_the_same_labels(demo_frames):
+    fresh, reused = Labeler.from_models(MODELS), Labeler.from_models(MODELS)
+    rng = np.random.default_rng(5)
+    for side in ("left", "right"):
+        for f in demo_frames[side][::50]:
+            pts, _ = unlabeled_cloud(f, 0, rng)
+            assert reused.side_of(pts)[0] == side
+            fresh.times.reset()
+            reused.times.reset()
+            want, got = fresh.label(pts, "palmp", side), reused.label(pts, "palmp", side)
+            assert reused.times.views == fresh.times.views - 1  # the PCA view was kept
+            np.testing.assert_array_equal(got.labels, want.labels)
+            reused.times.reset()
+            reused.label(pts, "palmp", side)  # used once: a second search runs its own
+            assert reused.times.views == fresh.times.views
+
+
 def test_palmp_without_a_triad_falls_back_to_multi(labeler, user4_frames, markerset):
     rng = np.random.default_rng(5)
     right = total = 0
