@@ -599,7 +599,7 @@ def build_service(settings: BridgeSettings, conf: zenoh.Config) -> BridgeService
     ik_factory = pinocchio_ik_factory(settings) if settings.ik else None
     models = tuple(sorted(str(p) for p in folder.glob("*.onnx")))
     return BridgeService(settings, conf, labeler.label, ik_factory, models=models,
-                         side_fn=labeler.side_of)
+                         side_fn=labeler.sides_of)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -119,7 +119,7 @@ def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str], labeler: Lab
     settings = BridgeSettings(sides=sides, tracker=TrackerConfig(defer_confirmation=defer),
                               **{f"calibration_{s}": p for s, p in calibrations.items()})
     return Pipeline(settings, labeler.label, pinocchio_ik_factory(settings),
-                    side_fn=labeler.side_of)
+                    side_fn=labeler.sides_of)
 
 
 def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[str, np.ndarray]:

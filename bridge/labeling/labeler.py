@@ -29,10 +29,10 @@ matches each view's prediction to the points (bridge.labeling.matching):
 The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly as in training
 (bridge.train.dataset), so the networks see at run time the images they learnt on.
 
-A new hand's side test (``side_of``) runs the PCA view a PalmP search on the same points
-starts from; the last few such views are kept and a PalmP search takes its own once (the
-bridge's frame where both demo hands are found again: 8 -> 6 views, 7.2 -> 5.8 ms in process,
-the same labels).
+A new hand's side test (``side_of``; ``sides_of`` tests all new hands in one batch) runs the
+PCA view a PalmP search on the same points starts from; the last few such views are kept and
+a PalmP search takes its own once (the bridge's frame where both demo hands are found again:
+8 -> 6 views and 7.2 -> 5.4-5.8 ms in process with ``sides_of``, the same labels).
 """
 
 from __future__ import annotations
@@ -292,7 +292,17 @@ class Labeler:
         better wins. Returns (side, margin): margin = worse / better RMS matching distance,
         1.0 when undecided (fewer than MIN_POINTS points).
         """
-        right, left = self.label_many([points_mm, points_mm], method, ["right", "left"])
+        return self.sides_of([points_mm], method)[0]
+
+    def sides_of(self, clouds: list[np.ndarray], method: str = "pca") -> list[tuple[str, float]]:
+        """``side_of`` for several clouds in one batch (one inference for all of them)."""
+        both = [c for c in clouds for _ in range(2)]
+        results = self.label_many(both, method, ["right", "left"] * len(clouds))
+        return [self._side(right, left) for right, left in zip(results[::2], results[1::2])]
+
+    @staticmethod
+    def _side(right: LabelResult, left: LabelResult) -> tuple[str, float]:
+        """(side, margin) from a cloud's labelings as a right and as a left hand."""
         n = max(int((right.labels >= 0).sum()), 1)
         rms_r, rms_l = np.sqrt(right.cost_mm2 / n), np.sqrt(left.cost_mm2 / n)
         if not (np.isfinite(rms_r) and np.isfinite(rms_l)):

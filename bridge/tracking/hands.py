@@ -15,7 +15,7 @@ within the 2.5 mm side noise), and its chirality is then right by chance only.
 
 Side of a new hand: with one hand configured, that one; with two and one tracked, the other;
 with two new (or one new and both lost), from the hand's shape when the splitter has a side
-function (``Labeler.side_of``: labeled as a right and as a left hand, the better fit wins; 100 %
+function (``Labeler.sides_of``: labeled as a right and as a left hand, the better fit wins; 100 %
 right on 155 User 4 frames) and the shape is clear; else the group further along
 ``left_direction`` (tracker frame, unit-free; default -x) is the left hand; a single new group
 with both hands lost is the side whose last seen position is nearest, or by the sign of its
@@ -58,7 +58,7 @@ class SplitConfig:
     max_points: a group with more points than this is two hands touching (cut by 2-means).
     left_direction: (3,) direction in the tracker frame towards the subject's left.
     side_from: "geometry": a new hand's side comes from its shape (the labeler labels it as a
-    right and as a left hand and keeps the better fit, ``Labeler.side_of``) when the splitter
+    right and as a left hand and keeps the better fit, ``Labeler.sides_of``) when the splitter
     has that function, the rules above deciding only where the shape is ambiguous (margin
     below ``min_side_margin``); "direction": from the rules above alone.
     """
@@ -101,7 +101,7 @@ class SplitConfig:
             )
 
 
-SideFn = Callable[[np.ndarray], tuple[str, float]]
+SideFn = Callable[[list[np.ndarray]], list[tuple[str, float]]]
 """A hand's side from its points (N, 3) mm: (side, margin >= 1; larger is surer)."""
 
 
@@ -176,7 +176,7 @@ class HandSplitter:
 
     def __init__(self, config: SplitConfig | None = None,
                  side_fn: SideFn | None = None) -> None:
-        """side_fn: points (N, 3) mm -> (side, margin), e.g. ``Labeler.side_of``; used for new
+        """side_fn: clouds [(N, 3) mm] -> [(side, margin)], e.g. ``Labeler.sides_of``; used for new
         hands when ``config.side_from == "geometry"``.
         """
         self.config = config or SplitConfig()
@@ -255,7 +255,7 @@ class HandSplitter:
         """Sides of one or two new groups from their shape, or None where it is ambiguous."""
         if self.side_fn is None or len(groups) > 2:
             return None
-        calls = [self.side_fn(pts[g]) for g in groups]
+        calls = self.side_fn([pts[g] for g in groups])
         best = max(range(len(calls)), key=lambda k: calls[k][1])
         side, margin = calls[best]
         if margin < self.config.min_side_margin:

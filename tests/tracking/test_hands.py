@@ -155,16 +155,15 @@ def test_hands_that_jumped_away_from_their_tracks_are_found_again_at_once(demo_f
 
 
 def test_new_hands_take_their_side_from_their_shape(demo_frames):
-    """With a side function (Labeler.side_of), two new hands get their sides from their shape,
+    """With a side function (Labeler.sides_of), two new hands get their sides from their shape,
     whatever left_direction says; an ambiguous shape falls back to the direction rule.
     """
     left, right = demo_frames["left"][0], demo_frames["right"][0]
     pts = np.concatenate([left, right])
     n = len(left)
 
-    def by_truth(points):  # the side of the hand these points come from, with a clear margin
-        first = bool((points == left[0]).all(axis=1).any())
-        return ("left" if first else "right"), 2.0
+    def by_truth(clouds):  # the side of the hand each cloud comes from, with a clear margin
+        return [("left" if (c == left[0]).all(axis=1).any() else "right", 2.0) for c in clouds]
 
     wrong_way = SplitConfig(sides=("left", "right"), left_direction=(1.0, 0.0, 0.0))
     hands = HandSplitter(wrong_way, side_fn=by_truth).split(pts)
@@ -176,7 +175,7 @@ def test_new_hands_take_their_side_from_their_shape(demo_frames):
                                   side_fn=by_truth)):
         assert set(splitter.split(pts)["right"].indices) == set(range(n))
     # an ambiguous shape: the direction decides
-    unsure = HandSplitter(wrong_way, side_fn=lambda p: ("left", 1.01))
+    unsure = HandSplitter(wrong_way, side_fn=lambda clouds: [("left", 1.01)] * len(clouds))
     assert set(unsure.split(pts)["right"].indices) == set(range(n))
     with pytest.raises(TrackerConfigError, match="side_from"):
         SplitConfig(side_from="magic")
