@@ -56,12 +56,17 @@ def _hands(monitor: PoseMonitor) -> str:
                      for h in frame.hands)
 
 
-def _start_bridge(endpoint: str, models_dir: str | None, log: IO[str]) -> subprocess.Popen:
-    """``handbridge serve`` for both hands on endpoint, as a child process."""
+def _start_bridge(endpoint: str, models_dir: str | None, log: IO[str],
+                  settings: str | None = None) -> subprocess.Popen:
+    """``handbridge serve`` for both hands on endpoint, as a child process (settings: its
+    ``--settings`` file, under the demo's hands and calibrations).
+    """
     cmd = [sys.executable, "-m", "bridge.cli", "serve", "--listen", endpoint, "--bridge-id",
            BRIDGE_ID, "--hands", "2", *calibration_flags(demo_calibrations())]
     if models_dir:
         cmd += ["--models", models_dir]
+    if settings:
+        cmd += ["--settings", settings]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=log, text=True)
 
 
@@ -78,10 +83,11 @@ def _stop_bridge(proc: subprocess.Popen) -> None:
 def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
              out: IO[str] = sys.stdout, view: bool = False,
              view_png: str | None = None, ghosts: int = 0,
-             ghost_life: int = 1) -> MonitorSummary:
+             ghost_life: int = 1, settings: str | None = None) -> MonitorSummary:
     """Run the demo for `seconds` (0: until Ctrl-C); returns the final summary. view: a live
     3D window of the poses; view_png: the last pose frame drawn into this PNG file; ghosts,
-    ghost_life: the publisher's ghost points a frame and how many frames each lasts at most.
+    ghost_life: the publisher's ghost points a frame and how many frames each lasts at most;
+    settings: the bridge's settings file (``handbridge serve --settings``).
 
     The bridge runs as a child process (``handbridge serve``), on a core of its own where
     there are two or more (``bridge.cpus``), so that its timing is not shared with the
@@ -95,7 +101,7 @@ def run_demo(seconds: float, rate: float = 120.0, models_dir: str | None = None,
     interactive = out.isatty()
     with tempfile.TemporaryFile("w+") as log:
         bridge, _, own_cores = start_on_own_core(lambda: _start_bridge(endpoint, models_dir,
-                                                                      log))
+                                                                      log, settings))
         try:
             with zenoh.open(loopback_config(connect=[endpoint])) as session:
                 try:
@@ -207,6 +213,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="ghost points a frame (the publisher's; default 0)")
     parser.add_argument("--ghost-life", type=int, default=1, metavar="N",
                         help="each ghost lasts 1-N frames (default 1: new every frame)")
+    parser.add_argument("--settings", metavar="FILE",
+                        help="the bridge's settings file (handbridge serve --settings), e.g. "
+                        "docs/bench/low_latency.json")
     parser.add_argument("--view", action="store_true",
                         help="a live 3D view of the poses in a window (matplotlib)")
     parser.add_argument("--view-png", metavar="FILE",
@@ -224,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
             return 2
     try:
         run_demo(args.seconds, args.rate, args.models, view=args.view, view_png=args.view_png,
-                 ghosts=args.ghosts, ghost_life=args.ghost_life)
+                 ghosts=args.ghosts, ghost_life=args.ghost_life, settings=args.settings)
     except HandbridgeError as exc:
         print(f"handbridge demo: {exc}", file=sys.stderr)
         return 2

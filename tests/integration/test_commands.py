@@ -92,6 +92,15 @@ def test_demo_runs_from_the_shipped_files_and_prints_a_summary(tmp_path):
 
 
 @needs_models
+def test_demo_hands_its_settings_file_to_the_bridge(tmp_path):
+    bad = tmp_path / "bridge.json"
+    bad.write_text('{"queue_size": 0}')
+    proc = subprocess.run(cli("demo", "--seconds", "3", "--settings", str(bad)),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "queue_size" in proc.stderr, proc.stderr
+
+
+@needs_models
 @pytest.mark.slow
 def test_demo_replays_ghosts_on_request():
     proc = subprocess.run(cli("demo", "--seconds", "3", "--ghosts", "2", "--ghost-life", "10"),
