@@ -32,7 +32,9 @@ The views' inputs are ``image.depth_images`` of ``projection`` frames, exactly a
 A new hand's side test (``side_of``; ``sides_of`` tests all new hands in one batch) runs the
 PCA view a PalmP search on the same points starts from; the last few such views are kept and
 a PalmP search takes its own once (the bridge's frame where both demo hands are found again:
-8 -> 6 views and 7.2 -> 5.4-5.8 ms in process with ``sides_of``, the same labels).
+8 -> 6 views and 7.2 -> 5.4-5.8 ms in process with ``sides_of``; the same frames right on the
+demo replay, User 4 capture2 and with ghosts). PCA's and PalmP's int8 layers scale their
+activations per call, so a view's costs move by a few per cent with the batch it ran in.
 """
 
 from __future__ import annotations

@@ -192,6 +192,21 @@ def test_side_of_tells_left_from_right_by_geometry(labeler, demo_frames):
     assert labeler.side_of(np.zeros((2, 3))) == ("right", 1.0)
 
 
+def test_sides_of_tests_several_hands_in_one_batch_as_side_of_does_each(labeler, demo_frames):
+    rng = np.random.default_rng(6)
+    for k in range(0, 300, 75):
+        clouds = [unlabeled_cloud(demo_frames[s][k], 1, rng)[0] for s in ("left", "right")]
+        labeler.times.reset()
+        both = labeler.sides_of(clouds)
+        assert labeler.times.views == 4  # each cloud as a right and as a left hand, one batch
+        assert [s for s, _ in both] == ["left", "right"]
+        for cloud, (side, margin) in zip(clouds, both):
+            # the same side; the margin within a few per cent: PCA's int8 layers scale their
+            # activations per call, so a batch's predictions move a little with its members
+            alone = labeler.side_of(cloud)
+            assert alone[0] == side and abs(alone[1] - margin) < 0.1 * margin
+
+
 def test_palmp_after_side_of_reuses_its_pca_view_with_the_same_labels(demo_frames):
     fresh, reused = Labeler.from_models(MODELS), Labeler.from_models(MODELS)
     rng = np.random.default_rng(5)
