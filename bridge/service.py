@@ -452,7 +452,8 @@ class BridgeService:
                 c.labeling_errors += later.labeling_errors
                 c.deferred += info.deferred
                 c.deferred_overturned += later.overturned
-        with self._lock:
+        with self._lock:  # the frame went out
+            c = self.counters
             c.published += 1
             for h in frame.hands:
                 c.states[h.state] = c.states.get(h.state, 0) + 1
