@@ -173,7 +173,7 @@ def _increase_limit(dt_s: float, max_increase: float) -> float:
 def _joint_limits_rad(dt_s: float, scale: float = 1.0) -> np.ndarray:
     """(21,) the largest plausible change of each joint within dt_s, radians."""
     grow = (max(dt_s, REFERENCE_DT_S) / REFERENCE_DT_S) ** JOINT_CHANGE_EXPONENT
-    key = tuple(JOINT_CHANGE_DEG.get(g) for g in _GROUP_NAMES)
+    key = tuple(map(JOINT_CHANGE_DEG.get, _GROUP_NAMES))
     if _LIMIT_CACHE[0] != key:
         _LIMIT_CACHE[:] = [key, np.radians(np.array(key, dtype=float))[_JOINT_GROUP]]
     return _LIMIT_CACHE[1] * (grow * scale)
@@ -217,11 +217,11 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
     if sigma_mm is None:
         sigma_mm = _HAN19_SIGMA if han19 else DEFAULT_SIGMA_MM
     scores = err / sigma_mm
-    worst = int(np.argmax(scores)) if len(err) else 0
+    worst = int(scores.argmax()) if len(err) else 0
     worst_mm = float(err[worst]) if len(err) else 0.0
     worst_sigma = float(scores[worst]) if len(err) else 0.0
 
-    tie = float(np.degrees(np.abs(result.dip_tie_rad).max())) if len(result.dip_tie_rad) else 0.0
+    tie = math.degrees(float(np.abs(result.dip_tie_rad).max())) if len(result.dip_tie_rad) else 0.0
 
     def verdict(ok: bool, reason: str, rise: float = 0.0, change: float = 0.0) -> Plausibility:
         return Plausibility(ok, reason, float(result.residual_mm), worst_mm, worst_sigma, tie,
@@ -246,18 +246,18 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
     rise_score, k_rise, rise_mm = 0.0, -1, 0.0
     if isinstance(previous, IKResult):
         both = result.visible & previous.visible
-        if both.any():
+        if np.count_nonzero(both):
             rise = err - previous.marker_errors_mm
             z = rise / (_HAN19_INCREASE if han19 else DEFAULT_INCREASE_MM)
             z[~both] = -np.inf
-            k_rise = int(np.argmax(z))
+            k_rise = int(z.argmax())
             rise_score, rise_mm = float(z[k_rise]), float(rise[k_rise])
         prev_q = previous.joint_angles_rad
     else:
         prev_q = np.asarray(previous, dtype=np.float64)
     dq = np.abs(result.joint_angles_rad - prev_q)
     frac = dq / _joint_limits_rad(dt_s, joint_change_scale)
-    j = int(np.argmax(frac))
+    j = int(frac.argmax())
     change = float(frac[j])
     limit = _increase_limit(dt_s, max_increase)
     if rise_score > limit:
@@ -324,7 +324,7 @@ def suspect_swaps(result: IKResult, markers_mm: np.ndarray, tips: np.ndarray,
                                                                          DEFAULT_SIGMA_MM)
     vis = np.asarray(result.visible, bool)[tips]
     z = np.where(vis, err[tips] / sigma[tips], 0.0)
-    if n_alternatives <= 0 or not (z > gate_sigma).any():
+    if n_alternatives <= 0 or not np.count_nonzero(z > gate_sigma):
         return []
     x = np.asarray(markers_mm, dtype=np.float64)[tips]
     ranked = []

@@ -23,6 +23,7 @@ positions), every finger joint at 0 (the flat hand).
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -31,7 +32,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv as _dposv
 
 from ..errors import IKInputError
-from .geometry import matrix_to_quat_xyzw, mirror_points, mirror_quat_xyzw, rigid_fit
+from .geometry import matrix_to_quat_xyzw, rigid_fit
 from .hand_model import HandModel
 from .joints import DIP_PIP_RATIO, FINGERS, joint_index
 
@@ -329,7 +330,7 @@ class IKSolver:
         q, e, it = self._iterate(q, x[vis], plan, max_it)
         err = np.zeros(self._n_markers)
         err[vis] = np.sqrt((e * e).sum(axis=1)) * 1e3
-        rms = float(np.sqrt((err * err).sum() / plan.k))
+        rms = math.sqrt(float((err * err).sum()) / plan.k)
         if not (rms <= self.config.diverged_mm and np.isfinite(q).all()):
             if commit:
                 self._q = None
@@ -439,7 +440,7 @@ class IKSolver:
     def _pose(self, q: np.ndarray, rms: float, err: np.ndarray, vis: np.ndarray, it: int,
               ok: bool, reason: str, fresh: bool = False) -> IKResult:
         """The outputs for configuration q; fresh: the placements (kernel or self._d) are q's."""
-        wrist_p, wrist_q = q[:3].copy(), q[3:7] / np.linalg.norm(q[3:7])
+        wrist_p, wrist_q = q[:3].copy(), q[3:7] / math.sqrt(float(q[3:7] @ q[3:7]))
         if self._kernel is not None:
             if not fresh:
                 self._kernel.forward(q)
@@ -448,9 +449,11 @@ class IKSolver:
             model_m = self._kernel.positions(self._marker_frames)
         else:
             pos, quat, model_m = self._python_placements(q, wrist_q, fresh)
-        if self._mirror:
-            pos, quat = mirror_points(pos), mirror_quat_xyzw(quat)
-            wrist_p, wrist_q = mirror_points(wrist_p), mirror_quat_xyzw(wrist_q)
+        if self._mirror:  # in place (mirror_points, mirror_quat_xyzw): all four are fresh
+            pos[:, 0] *= -1.0
+            quat[:, 1:3] *= -1.0
+            wrist_p[0] *= -1.0
+            wrist_q[1:3] *= -1.0
         angles = q[7:].copy()
         tie = (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
         model_mm = model_m * 1e3

@@ -201,21 +201,22 @@ class HandSplitter:
         anchors = {s: a[np.isfinite(a).all(axis=1)] for s, a in (anchors or {}).items()}
         tracked = [s for s in cfg.sides if s in anchors and len(anchors[s])]
         out: dict[str, HandCluster] = {}
-        owner = np.full(len(points), -1, dtype=np.int64)
+        owner = np.empty(len(points), dtype=np.int64)
+        owner.fill(-1)
         if tracked:
             which, dist, to_points = _nearest(points, [anchors[s] for s in tracked])
             near = dist <= cfg.track_gate_mm
             owner[near] = which[near]
             for h, side in enumerate(tracked):
-                mine = np.flatnonzero(owner == h)
-                jumped = (2 * int((to_points[h] > cfg.jump_mm).sum()) > len(to_points[h])
-                          and 2 * int((dist[mine] > cfg.jump_mm).sum()) > len(mine))
+                mine = (owner == h).nonzero()[0]
+                jumped = (2 * np.count_nonzero(to_points[h] > cfg.jump_mm) > len(to_points[h])
+                          and 2 * np.count_nonzero(dist[mine] > cfg.jump_mm) > len(mine))
                 if len(mine) >= cfg.min_points and not jumped:
                     out[side] = HandCluster(side, mine, False)
                 else:  # the hand jumped away from its track: find it again this frame
                     owner[mine] = -1
         lost = [s for s in cfg.sides if s not in out]
-        free = np.flatnonzero(owner < 0)
+        free = (owner < 0).nonzero()[0]
         if lost and len(free) >= cfg.min_points:
             groups = self._groups(points[free], len(lost))
             sides = self._sides(points[free], groups, lost, last_seen or {})

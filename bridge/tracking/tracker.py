@@ -243,9 +243,13 @@ class _ShapeStats:
     def update(self, markers: np.ndarray) -> None:
         """Add one frame's labeled markers (M, 3) mm, NaN where not seen."""
         seen = np.isfinite(markers[:, 0])
-        both = seen[:, None] & seen[None, :]
-        both &= self._off_diagonal
-        d = _pairwise(np.where(seen[:, None], markers, 0.0))
+        if np.count_nonzero(seen) == len(seen):  # every marker seen (most frames)
+            both = self._off_diagonal
+            d = _pairwise(markers)
+        else:
+            both = seen[:, None] & seen[None, :]
+            both &= self._off_diagonal
+            d = _pairwise(np.where(seen[:, None], markers, 0.0))
         self.count += both
         alpha = both / np.minimum(np.maximum(self.count, 1.0), self.horizon)
         delta = (d - self.mean) * both
@@ -341,7 +345,7 @@ class HandTracker:
     @property
     def is_tracking(self) -> bool:
         """Whether enough labels are carried to track the next frame."""
-        return int(self.tracked.sum()) >= self.config.min_tracked
+        return np.count_nonzero(self.tracked) >= self.config.min_tracked
 
     @property
     def last_seen_mm(self) -> np.ndarray:
@@ -392,20 +396,21 @@ class HandTracker:
         doubted = np.zeros(n, dtype=bool)  # points whose carried label the shape test doubted
         if tracking:
             carried, ghost, released = self._carry(pts, t_ns)
-            if int((carried >= 0).sum()) >= cfg.min_tracked:
+            if np.count_nonzero(carried >= 0) >= cfg.min_tracked:
                 pending = (carried < 0) & ~ghost
-                if pending.any() and np.array_equal(pending, released >= 0):
+                if np.count_nonzero(pending) and np.array_equal(pending, released >= 0):
                     # only labels the shape test doubted: the check judges them, and the
                     # relabel after a rejection relabels them (no partial relabel first)
                     carried = np.where(pending, released, carried)
                     doubted, pending = pending, np.zeros(n, dtype=bool)
-                if int((carried >= 0).sum()) == self.n_labels:
+                if np.count_nonzero(carried >= 0) == self.n_labels:
                     pending[:] = False  # every label carried: the rest are ghosts, no CNN
                 found = carried
-                if pending.any() and self._model_mm is not None and cfg.reacquire_gate_mm > 0:
+                if (np.count_nonzero(pending) and self._model_mm is not None
+                        and cfg.reacquire_gate_mm > 0):
                     found, pending, unexplained = self._reacquire(pts, carried, pending, previous)
                     self._unexplained = pts[unexplained]
-                if pending.any() and n >= cfg.min_points:
+                if np.count_nonzero(pending) and n >= cfg.min_points:
                     labels, method = self._relabel_pending(pts, found, unexplained)
                     calls += 1
                     shown = ~unexplained
@@ -638,7 +643,8 @@ class HandTracker:
         return self._snapshot, self._shape.mean
 
     def _markers(self, labels: np.ndarray, pts: np.ndarray) -> np.ndarray:
-        out = np.full((self.n_labels, 3), np.nan)
+        """(M, 3) mm: the labeled points in label order, NaN where a label has none."""
+        out = _nan_rows(self.n_labels).copy()
         keep = labels >= 0
         out[labels[keep]] = pts[keep]
         return out
@@ -653,7 +659,7 @@ class HandTracker:
         bool; and the labels the shape test released, (N,) int, -1 elsewhere.
         """
         cfg = self.config
-        rows = np.flatnonzero(self.tracked)
+        rows = self.tracked.nonzero()[0]
         pred = self.predict(t_ns)[rows]
         cost = _sq_dist(pred, pts)
         gate2 = cfg.gate_mm * cfg.gate_mm
@@ -663,12 +669,15 @@ class HandTracker:
         r, c = linear_sum_assignment(np.hstack([gated, _missing(len(rows), gate2)]))
         keep = c < len(pts)
         r, c = r[keep], c[keep]
-        released = np.full(len(pts), -1, dtype=np.int64)
+        released = _unlabeled(len(pts))
         if len(r) >= 2:
             w_all, mu_all = self._shape_snapshot()
             labs = rows[r]
-            w, mu = w_all[labs][:, labs], mu_all[labs][:, labs]
-            if w.any():
+            if len(labs) == self.n_labels:  # every label matched: labs is 0..M-1 in order
+                w, mu = w_all, mu_all
+            else:
+                w, mu = w_all[labs][:, labs], mu_all[labs][:, labs]
+            if np.count_nonzero(w):
                 d = _pairwise(pts[c])
                 if cfg.shape_weight_mm2 > 0:
                     c, d = self._swap_search(w, mu, c, d, cost[r], gate2)
@@ -678,7 +687,7 @@ class HandTracker:
                     sure = _shape_z2(w, mu, d) <= cfg.suspect_z2
                     released[c[~sure]] = labs[~sure]
                     r, c = r[sure], c[sure]
-        carried = np.full(len(pts), -1, dtype=np.int64)
+        carried = _unlabeled(len(pts))
         carried[c] = rows[r]
         ghost = np.zeros(len(pts), dtype=bool)
         if len(self._ghosts) and self._ghost_age < cfg.ghost_recheck_frames:
@@ -704,10 +713,11 @@ class HandTracker:
         k = len(cols)
         for _ in range(3):
             pc = cost_rows[:, cols]  # pc[a, b]: label a to the point of label b
-            diag = np.diagonal(pc)
+            diag = pc.diagonal()
             d_pred = pc + pc.T - diag[:, None] - diag[None, :]
-            ok = (d_pred < cfg.swap_margin_mm2) & (pc <= gate2) & (pc.T <= gate2)
-            ii, jj = np.nonzero(ok & _upper(k))
+            in_gate = pc <= gate2
+            ok = (d_pred < cfg.swap_margin_mm2) & in_gate & in_gate.T
+            ii, jj = (ok & _upper(k)).nonzero()
             if len(ii) == 0:
                 break
             err = w * (d - mu) ** 2  # (K, K) current shape errors
@@ -717,7 +727,7 @@ class HandTracker:
             moved_j = (w[jj] * (d[ii] - mu[jj]) ** 2).sum(axis=1) - w[jj, ii] * mu[jj, ii] ** 2
             d_shape = moved_i + moved_j - (row_err[ii] - err[ii, jj]) - (row_err[jj] - err[jj, ii])
             total = d_pred[ii, jj] + cfg.shape_weight_mm2 * d_shape
-            best = int(np.argmin(total))
+            best = int(total.argmin())
             if not total[best] < 0:
                 break
             i, j = int(ii[best]), int(jj[best])
@@ -774,10 +784,11 @@ class HandTracker:
         both = seen & self.tracked
         if self._t_ns is not None and t_ns > self._t_ns:
             dt = (t_ns - self._t_ns) * 1e-9
-            self._vel[both] = (markers[both] - self._pos[both]) / dt
-        self._vel[~both] = 0.0
+            self._vel = np.where(both[:, None], (markers - self._pos) / dt, 0.0)
+        else:  # no time passed: the carried labels keep their velocity
+            self._vel = np.where(both[:, None], self._vel, 0.0)
         self._pos = markers
-        self._last_seen[seen] = markers[seen]
+        np.copyto(self._last_seen, markers, where=seen[:, None])
         self._t_ns = t_ns
         self._shape.update(markers)
         self._frames_since_snapshot += 1
@@ -819,6 +830,21 @@ def _missing(k: int, cost: float) -> np.ndarray:
     return out
 
 
+def _unlabeled(n: int) -> np.ndarray:
+    """(n,) int64 -1: no point labeled."""
+    out = np.empty(n, dtype=np.int64)
+    out.fill(-1)
+    return out
+
+
+@cache
+def _nan_rows(k: int) -> np.ndarray:
+    """(k, 3) NaN, read-only: the template of a marker table with no label seen."""
+    out = np.full((k, 3), np.nan)
+    out.flags.writeable = False
+    return out
+
+
 @cache
 def _upper(k: int) -> np.ndarray:
     """(k, k) bool, True above the diagonal."""
@@ -829,7 +855,7 @@ def _shape_z2(w: np.ndarray, mu: np.ndarray, d: np.ndarray) -> np.ndarray:
     """(K,) mean squared z-score of each label's distances d (mm) to the others (0: none)."""
     z2 = (w * (d - mu) ** 2).sum(axis=1)
     n = (w > 0).sum(axis=1)
-    return np.where(n > 0, z2 / np.maximum(n, 1), 0.0)
+    return z2 / np.maximum(n, 1)  # a row without weights has z2 0
 
 
 def _as_labels(labels: Any, n: int, n_labels: int) -> np.ndarray:
