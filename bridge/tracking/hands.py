@@ -103,6 +103,8 @@ class SplitConfig:
 
 SideFn = Callable[[list[np.ndarray]], list[tuple[str, float]]]
 """A hand's side from its points (N, 3) mm: (side, margin >= 1; larger is surer)."""
+LastSeen = dict[str, np.ndarray] | Callable[[], dict[str, np.ndarray]]
+"""Where each hand was last seen, (3,) mm by side, or a function that says it."""
 
 
 class HandCluster(NamedTuple):
@@ -188,14 +190,15 @@ class HandSplitter:
         self,
         points: np.ndarray,
         anchors: dict[str, np.ndarray] | None = None,
-        last_seen: dict[str, np.ndarray] | None = None,
+        last_seen: LastSeen | None = None,
     ) -> dict[str, HandCluster]:
         """Hands in points (N, 3) mm, finite.
 
         anchors: for each tracked side, marker positions (K, 3) mm of that hand (predicted or
         last seen; NaN rows ignored). last_seen: for sides not tracked, where the hand was last
-        seen (3,) mm, to tell sides apart. Returns a cluster per side found; sides not found
-        are absent (that hand is lost this frame).
+        seen (3,) mm, to tell sides apart; or a function giving that dict, called only in a
+        frame where some hand must be found again. Returns a cluster per side found; sides not
+        found are absent (that hand is lost this frame).
         """
         cfg = self.config
         anchors = {s: a[np.isfinite(a).all(axis=1)] for s, a in (anchors or {}).items()}
@@ -219,7 +222,8 @@ class HandSplitter:
         free = (owner < 0).nonzero()[0]
         if lost and len(free) >= cfg.min_points:
             groups = self._groups(points[free], len(lost))
-            sides = self._sides(points[free], groups, lost, last_seen or {})
+            seen = last_seen() if callable(last_seen) else last_seen
+            sides = self._sides(points[free], groups, lost, seen or {})
             for g, side in zip(groups, sides, strict=True):
                 if side is not None:
                     out[side] = HandCluster(side, free[g], True)

@@ -73,7 +73,7 @@ class SceneTracker:
 
     def update(self, points_mm: np.ndarray, t_ns: int) -> list[HandFrame]:
         """Track every configured hand in this frame's cloud (N, 3) mm; one HandFrame per side."""
-        clusters = self.splitter.split(points_mm, self.anchors(t_ns), self.last_seen())
+        clusters = self.splitter.split(points_mm, self.anchors(t_ns), self.last_seen)
         frames = []
         for side in self.sides:
             cluster = clusters.get(side)

@@ -102,6 +102,22 @@ def test_a_single_new_hand_takes_the_side_it_was_last_seen_on(demo_frames):
     assert list(HandSplitter(BOTH).split(far_left)) == ["left"]  # no history: by position
 
 
+
+def test_last_seen_may_be_a_function_called_only_when_a_hand_is_found_again(demo_frames):
+    calls = []
+
+    def last_seen() -> dict[str, np.ndarray]:
+        calls.append(1)
+        return {"left": np.array([-2000.0, 0, 0]), "right": np.nanmean(right, axis=0)}
+
+    right = demo_frames["right"][70]
+    hands = HandSplitter(BOTH).split(right, {}, last_seen)
+    assert list(hands) == ["right"] and len(calls) == 1
+    pts, _ = two_hands(demo_frames, 10, np.random.default_rng(1))
+    anchors = {"left": demo_frames["left"][9], "right": demo_frames["right"][9]}
+    HandSplitter(BOTH).split(pts, anchors, last_seen)  # both tracked: nobody asks
+    assert len(calls) == 1
+
 def test_a_fingertip_cut_off_by_occlusion_joins_its_hand(demo_frames):
     frame = demo_frames["right"][90].copy()
     frame[[4, 5, 6]] = np.nan  # IndexMCP, IndexPIP hidden: IndexTip may be far from the rest
