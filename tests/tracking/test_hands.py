@@ -9,7 +9,7 @@ import pytest
 
 from bridge.errors import TrackerConfigError
 from bridge.labeling.corruption import mirror_x
-from bridge.tracking.hands import HandSplitter, SplitConfig, side_from_triad
+from bridge.tracking.hands import HandSplitter, SplitConfig, components, side_from_triad
 
 BOTH = SplitConfig(sides=("left", "right"))
 
@@ -195,3 +195,16 @@ def test_new_hands_take_their_side_from_their_shape(demo_frames):
     assert set(unsure.split(pts)["right"].indices) == set(range(n))
     with pytest.raises(TrackerConfigError, match="side_from"):
         SplitConfig(side_from="magic")
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_components_match_scipy(seed):
+    from scipy.sparse.csgraph import connected_components
+
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0, 400, (45, 3))
+    adjacent = np.linalg.norm(pts[:, None] - pts[None], axis=2) <= 60.0
+    n, expected = connected_components(adjacent, directed=False)
+    got = components(adjacent)
+    assert 1 < n < len(pts)  # some points linked, some apart
+    np.testing.assert_array_equal(got, expected)
