@@ -1,4 +1,4 @@
-"""Builds the compiled IK kernel; everything else about the package is in pyproject.toml.
+"""Builds the compiled kernels; everything else about the package is in pyproject.toml.
 
 ``bridge/ik/_dls_kernel.cpp`` is the IK solver's damped least-squares iteration written against
 Pinocchio's C++ headers (header-only: nothing links to the pin wheel's libraries) and bound with
@@ -8,6 +8,11 @@ the headers' Pinocchio 4 need not be the runtime pin's version). The extension i
 without a C++17 compiler, pybind11 or the headers (a build without isolation) the package
 still installs and the IK runs in Python, slower, with the same results (``bridge.ik.solver``;
 ``tests/ik/test_dls_kernel.py`` says when the kernel is missing).
+
+``bridge/tracking/_shape_kernel.cpp`` is the tracker's learnt-shape arithmetic (the running
+distance statistics, the swap search, the shape z-scores) on plain arrays; it needs only
+pybind11 and is optional the same way (``bridge.tracking.tracker``,
+``tests/tracking/test_shape_kernel.py``).
 """
 
 from __future__ import annotations
@@ -29,19 +34,22 @@ def cmeel_include_dirs() -> list[str] | None:
 
 
 def kernel_extensions() -> list:
-    """The kernel's extension, or none (with a warning) when its build tools are missing."""
+    """The kernels' extensions, or fewer (with a warning) when their build tools are missing."""
     try:
         from pybind11.setup_helpers import Pybind11Extension
     except ImportError:
-        warnings.warn("pybind11 missing: the IK kernel is not built (the IK runs in Python)",
-                      stacklevel=1)
+        warnings.warn("pybind11 missing: the IK and shape kernels are not built (both run in "
+                      "Python)", stacklevel=1)
         return []
+    # the tracker's shape arithmetic needs nothing but pybind11
+    shape = Pybind11Extension("bridge.tracking._shape_kernel",
+                              ["bridge/tracking/_shape_kernel.cpp"], cxx_std=17, optional=True)
     include = cmeel_include_dirs()
     if include is None:
         warnings.warn("Pinocchio / Eigen headers (build requirements libpinocchio, cmeel-eigen) "
                       "missing: the IK kernel is not built (the IK runs in Python)", stacklevel=1)
-        return []
-    return [Pybind11Extension(
+        return [shape]
+    return [shape, Pybind11Extension(
         "bridge.ik._dls_kernel",
         ["bridge/ik/_dls_kernel.cpp"],
         include_dirs=include,

@@ -49,7 +49,7 @@ from .markerset import default_markerset
 from .pipeline import IKFactory, Pipeline, pinocchio_ik_factory
 from .settings import BridgeSettings
 from .tracking.hands import SideFn
-from .tracking.tracker import LabelFn
+from .tracking.tracker import LabelFn, shape_backend
 from .wire.convert import (
     RawMarkerFrame,
     Status,
@@ -339,6 +339,7 @@ class BridgeService:
             latency_ms_p99=self.latency_ms(99), sources=list(self._sources),
             models=list(self.models), calibration=self.calibration_text(),
             version=__version__, bridge_id=self.settings.bridge_id, ik_backend=self.ik_backend(),
+            shape_backend=shape_backend(self.settings.tracker),
             cpu_latency="off" if self.cpu_latency is None else self.cpu_latency.state,
         )
         return out

@@ -57,6 +57,16 @@ def test_the_cpu_latency_request_is_held_while_the_service_runs(tmp_path, monkey
     assert service.counters_dict()["cpu_latency"] == "released"
 
 
+def test_the_status_says_where_the_shape_arithmetic_runs():
+    from bridge.tracking.tracker import TrackerConfig, shape_backend
+
+    default = BridgeService(BridgeSettings(), zenoh.Config(), print, warm_up=False)
+    assert default.counters_dict()["shape_backend"] == shape_backend(TrackerConfig())
+    python = BridgeService(BridgeSettings(tracker=TrackerConfig(backend="python")),
+                           zenoh.Config(), print, warm_up=False)
+    assert python.counters_dict()["shape_backend"] == "python"
+
+
 def test_serve_flags_override_the_settings_file(tmp_path):
     from bridge.cli import build_parser
     from bridge.service import settings_from_args

@@ -39,7 +39,14 @@ from scipy.spatial.distance import cdist
 
 from ..errors import InvalidFrame, TrackerConfigError
 
+try:
+    from . import _shape_kernel
+except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
+    _shape_kernel = None
+
 SIDES = ("left", "right")
+BACKENDS = ("auto", "compiled", "python")
+"""TrackerConfig.backend: the compiled shape arithmetic when built (auto), always, or never."""
 SHAPE_REFRESH = 8
 """Frames between recomputations of the shape weights used by the swap search."""
 _BIG = 1e12
@@ -148,6 +155,10 @@ class TrackerConfig:
     1.71 -> 0.50 % and 99.46 -> 99.50 %; User 4 capture2 3.53 -> 1.98 % and 98.23 -> 97.90 %;
     with 2 ghosts a frame 91.25 -> 91.00 %; one hand 99.38 -> 99.29 %. Off by default: a
     labeling the check caught goes out for a frame (capture2 loses a third of a point).
+    backend: where the learnt-shape arithmetic runs (the distance statistics, the swap search,
+    the shape z-scores): "compiled" (``bridge.tracking._shape_kernel``, the same arithmetic
+    in C++: about 0.17 ms less of a 1.3 ms two-hand frame), "python", or "auto" (compiled
+    when built).
     """
 
     gate_mm: float = 35.0
@@ -172,8 +183,14 @@ class TrackerConfig:
     defer_confirmation: bool = False
     ghost_model_mm: float = 25.0
     ghost_persist_mm: float = 20.0
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.backend not in BACKENDS:
+            raise TrackerConfigError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.backend == "compiled" and _shape_kernel is None:
+            raise TrackerConfigError("backend 'compiled' asked for, but "
+                                     "bridge.tracking._shape_kernel was not built")
         for name in ("gate_mm", "max_gap_s", "ghost_gate_mm", "ghost_persist_mm"):
             if not getattr(self, name) > 0:
                 raise TrackerConfigError(f"{name} must be positive, got {getattr(self, name)!r}")
@@ -206,6 +223,11 @@ class TrackerConfig:
             )
 
 
+def shape_backend(config: TrackerConfig) -> str:
+    """Where a tracker with this config runs its shape arithmetic: "compiled" or "python"."""
+    return "compiled" if config.backend != "python" and _shape_kernel is not None else "python"
+
+
 class TrackResult(NamedTuple):
     """One frame of one hand.
 
@@ -233,15 +255,20 @@ class TrackResult(NamedTuple):
 class _ShapeStats:
     """Running mean and variance of the distances between every pair of labels (mm)."""
 
-    def __init__(self, n: int, horizon: int) -> None:
+    def __init__(self, n: int, horizon: int, compiled: bool = False) -> None:
         self.count = np.zeros((n, n))
         self.mean = np.zeros((n, n))
         self.var = np.zeros((n, n))
         self.horizon = horizon
+        self.compiled = compiled
         self._off_diagonal = ~np.eye(n, dtype=bool)
 
     def update(self, markers: np.ndarray) -> None:
         """Add one frame's labeled markers (M, 3) mm, NaN where not seen."""
+        if self.compiled:
+            _shape_kernel.shape_update(self.count, self.mean, self.var, markers,
+                                       float(self.horizon))
+            return
         seen = np.isfinite(markers[:, 0])
         if np.count_nonzero(seen) == len(seen):  # every marker seen (most frames)
             both = self._off_diagonal
@@ -314,7 +341,8 @@ class HandTracker:
         self.model_markers = model_markers
         self.anchors = np.array(anchors, dtype=np.int64)
         self._model_mm: np.ndarray | None = None
-        self._shape = _ShapeStats(n_labels, self.config.shape_horizon)
+        self._compiled = shape_backend(self.config) == "compiled"
+        self._shape = _ShapeStats(n_labels, self.config.shape_horizon, self._compiled)
         self._pos = np.full((n_labels, 3), np.nan)
         self._last_seen = np.full((n_labels, 3), np.nan)
         self._vel = np.zeros((n_labels, 3))
@@ -680,11 +708,16 @@ class HandTracker:
             if np.count_nonzero(w):
                 d = _pairwise(pts[c])
                 if cfg.shape_weight_mm2 > 0:
-                    c, d = self._swap_search(w, mu, c, d, cost[r], gate2)
+                    if self._compiled:
+                        c, d = _shape_kernel.swap_search(w, mu, c, d, cost[r], gate2,
+                                                         cfg.swap_margin_mm2, cfg.shape_weight_mm2)
+                    else:
+                        c, d = self._swap_search(w, mu, c, d, cost[r], gate2)
                     if len(c) < len(pts):
                         c, d = self._unmatched_search(w, mu, c, d, cost[r], gate2, pts)
                 if cfg.suspect_z2 > 0:
-                    sure = _shape_z2(w, mu, d) <= cfg.suspect_z2
+                    z2 = _shape_kernel.shape_z2(w, mu, d) if self._compiled else _shape_z2(w, mu, d)
+                    sure = z2 <= cfg.suspect_z2
                     released[c[~sure]] = labs[~sure]
                     r, c = r[sure], c[sure]
         carried = _unlabeled(len(pts))
