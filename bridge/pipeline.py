@@ -264,7 +264,7 @@ class Pipeline:
             elif not res.deferred:  # a solve the check rejected is no "last good pose"
                 hands.last_pose[f.side] = pose
         method = "tracking" if res.method == "tracking" else res.method
-        return HandPoseOut(
+        return HandPoseOut.owned(
             side=f.side,
             state=state,
             labeling_method=method,

@@ -363,6 +363,56 @@ class HandPoseOut:
         object.__setattr__(self, "ik_iterations", int(self.ik_iterations))
 
     @classmethod
+    def owned(cls, side: str, state: str, labeling_method: str, marker_positions_m: np.ndarray,
+              marker_valid: np.ndarray, joint_angles_rad: np.ndarray,
+              wrist_position_m: np.ndarray, wrist_orientation_xyzw: np.ndarray,
+              openxr_positions_m: np.ndarray, openxr_orientations_xyzw: np.ndarray,
+              ik_residual_mm: float = 0.0, ik_iterations: int = 0) -> HandPoseOut:
+        """A HandPoseOut from float64 arrays the caller hands over (the bridge's own poses):
+        they become read-only in place instead of being copied, and the markers must already
+        be NaN where not valid. Checks the names, the shapes and that every value on the wire
+        is finite (InvalidPose), not the quaternions' norms (the IK's are unit by
+        construction); about 15 us against the constructor's 50.
+        """
+        for value, table, name in ((side, SIDES, "side"), (state, STATES, "state"),
+                                   (labeling_method, METHODS, "labeling_method")):
+            if value not in table:
+                raise InvalidPose(f"unknown {name} {value!r}; known: {list(table)}")
+        n = len(marker_valid)
+        pose = (joint_angles_rad, wrist_position_m, wrist_orientation_xyzw, openxr_positions_m,
+                openxr_orientations_xyzw)
+        if (marker_positions_m.shape != (n, 3) or marker_valid.dtype != np.bool_
+                or joint_angles_rad.ndim != 1
+                or any(a.dtype != np.float64 for a in (marker_positions_m, *pose))
+                or not (wrist_position_m.shape == (3,) and wrist_orientation_xyzw.shape == (4,)
+                        or wrist_position_m.size == wrist_orientation_xyzw.size == 0)
+                or not (openxr_positions_m.shape == (OPENXR_JOINTS, 3)
+                        and openxr_orientations_xyzw.shape == (OPENXR_JOINTS, 4)
+                        or openxr_positions_m.size == openxr_orientations_xyzw.size == 0)):
+            raise InvalidPose("owned pose arrays of the wrong shapes or types; use HandPoseOut()")
+        values = np.concatenate([marker_positions_m[marker_valid].ravel()]
+                                + [a.ravel() for a in pose])
+        if not np.isfinite(values).all() or not (math.isfinite(ik_residual_mm)
+                                                  and ik_residual_mm >= 0):
+            raise InvalidPose("a non-finite value in an owned pose")
+        out = object.__new__(cls)
+        for name, value in (("side", side), ("state", state),
+                            ("labeling_method", labeling_method),
+                            ("marker_positions_m", marker_positions_m),
+                            ("marker_valid", marker_valid),
+                            ("joint_angles_rad", joint_angles_rad),
+                            ("wrist_position_m", wrist_position_m),
+                            ("wrist_orientation_xyzw", wrist_orientation_xyzw),
+                            ("openxr_positions_m", openxr_positions_m),
+                            ("openxr_orientations_xyzw", openxr_orientations_xyzw),
+                            ("ik_residual_mm", float(ik_residual_mm)),
+                            ("ik_iterations", int(ik_iterations))):
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+            object.__setattr__(out, name, value)
+        return out
+
+    @classmethod
     def lost(cls, side: str, n_markers: int = 0) -> HandPoseOut:
         """A hand that is not found: state "lost", no pose (empty arrays), markers invalid."""
         e = np.zeros(0)

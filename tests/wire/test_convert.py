@@ -334,3 +334,45 @@ def test_enum_tables_cover_the_schema() -> None:
     assert set(convert.METHODS.values()) == set(pose_pb2.LabelingMethod.values())
     assert set(convert.SIDES.values()) == set(pose_pb2.Side.values()) - {0}
     assert set(convert.UNITS.values()) == set(markers_pb2.LengthUnit.values()) - {0}
+
+
+def _owned_fields(**over: object) -> dict:
+    h = _hand()
+    fields = {name: (np.array(value) if isinstance(value, np.ndarray) else value)
+              for name, value in vars(h).items()}
+    fields.update(over)
+    return fields
+
+
+def test_an_owned_pose_is_the_checked_one_without_copies() -> None:
+    fields = _owned_fields()
+    checked = HandPoseOut(**fields)
+    owned = HandPoseOut.owned(**fields)
+    _assert_hand_equal(owned, checked)
+    frame = PoseFrame("s", 1, hands=(owned,))
+    assert encode_pose_frame(frame) == encode_pose_frame(PoseFrame("s", 1, hands=(checked,)))
+    assert owned.joint_angles_rad is fields["joint_angles_rad"]  # handed over, not copied
+    with pytest.raises(ValueError):
+        fields["joint_angles_rad"][0] = 1.0  # and read-only now
+    empty = np.zeros(0)
+    lost_like = _owned_fields(state="too_few_markers", joint_angles_rad=empty,
+                              wrist_position_m=empty, wrist_orientation_xyzw=empty,
+                              openxr_positions_m=empty, openxr_orientations_xyzw=empty)
+    assert HandPoseOut.owned(**lost_like).wrist_position_m.size == 0
+
+
+@pytest.mark.parametrize(
+    "over,match",
+    [
+        ({"state": "fine"}, "unknown state 'fine'"),
+        ({"joint_angles_rad": np.full(21, np.nan)}, "non-finite"),
+        ({"ik_residual_mm": math.inf}, "non-finite"),
+        ({"openxr_positions_m": np.zeros((25, 3))}, "wrong shapes"),
+        ({"wrist_position_m": np.zeros(0)}, "wrong shapes"),
+        ({"marker_valid": np.ones(19, dtype=np.int64)}, "wrong shapes or types"),
+        ({"joint_angles_rad": np.zeros(21, dtype=np.float32)}, "wrong shapes or types"),
+    ],
+)
+def test_a_bad_owned_pose_is_refused(over: dict, match: str) -> None:
+    with pytest.raises(InvalidPose, match=match):
+        HandPoseOut.owned(**_owned_fields(**over))
