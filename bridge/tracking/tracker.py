@@ -157,7 +157,7 @@ class TrackerConfig:
     labeling the check caught goes out for a frame (capture2 loses a third of a point).
     backend: where the learnt-shape arithmetic runs (the distance statistics, the swap search,
     the shape z-scores): "compiled" (``bridge.tracking._shape_kernel``, the same arithmetic
-    in C++: about 0.17 ms less of a 1.3 ms two-hand frame), "python", or "auto" (compiled
+    in C++: a two-hand frame 1.33 -> 1.05 ms on the AMD EPYC VM), "python", or "auto" (compiled
     when built).
     """
 
