@@ -372,7 +372,7 @@ class HandPoseOut:
         they become read-only in place instead of being copied, and the markers must already
         be NaN where not valid. Checks the names, the shapes and that every value on the wire
         is finite (InvalidPose), not the quaternions' norms (the IK's are unit by
-        construction); about 15 us against the constructor's 50.
+        construction); about half the constructor's time (25 against 48 us on the AMD EPYC VM).
         """
         for value, table, name in ((side, SIDES, "side"), (state, STATES, "state"),
                                    (labeling_method, METHODS, "labeling_method")):
