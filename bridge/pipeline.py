@@ -209,7 +209,8 @@ class Pipeline:
             info.deferred = sum(f.result.deferred for f in frames)
             if info.deferred:
                 self._deferred[raw.source_id] = hands
-            info.unlabeled_points = len(pts) - sum(np.count_nonzero(h.marker_valid) for h in out)
+            labeled = sum(int(np.count_nonzero(h.marker_valid)) for h in out)
+            info.unlabeled_points = len(pts) - labeled
         frame = PoseFrame(
             source_id=raw.source_id,
             frame_number=raw.frame_number,

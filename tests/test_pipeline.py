@@ -52,6 +52,7 @@ def test_points_no_hand_labels_are_counted(reference_labeler, demo_frames):
         pts = np.concatenate([raw.points_mm, far]) if k >= 10 else raw.points_mm
         _, info = pipe.process(RawMarkerFrame(pts, "t", k, k * 8_333_333, 0), 0)
         assert info.unlabeled_points == (1 if k >= 10 else 0)
+        assert type(info.unlabeled_points) is int  # it goes into the status JSON
 
 
 def test_occlusion_bursts_are_relabeled_and_stay_correct(reference_labeler, demo_frames):

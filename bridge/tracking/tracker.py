@@ -373,7 +373,7 @@ class HandTracker:
     @property
     def is_tracking(self) -> bool:
         """Whether enough labels are carried to track the next frame."""
-        return np.count_nonzero(self.tracked) >= self.config.min_tracked
+        return bool(np.count_nonzero(self.tracked) >= self.config.min_tracked)
 
     @property
     def last_seen_mm(self) -> np.ndarray:

@@ -7,6 +7,7 @@ tests check the plumbing, the tracking and the failure modes, not the CNN.
 from __future__ import annotations
 
 import contextlib
+import json
 import threading
 import time
 
@@ -142,6 +143,8 @@ def test_points_no_hand_labels_are_counted(client, bridge, demo_frames):
     assert wait_until(lambda: len(poses.frames) == 1)
     assert wait_until(lambda: bridge.counters.unlabeled_points == 1)  # the far reflection
     assert all(int(h.marker_valid.sum()) == 19 for h in poses.frames[0].hands)
+    replies = list(client.get(status_key("t1"), timeout=2.0))  # and the status still answers
+    assert json.loads(replies[0].ok.attachment.to_bytes())["unlabeled_points"] == 1
 
 
 def test_out_of_order_and_duplicate_frames_are_dropped_and_counted(client, bridge, demo_frames):
@@ -210,8 +213,6 @@ def test_a_second_bridge_with_the_same_id_refuses_to_start(endpoint, bridge, ref
 
 
 def test_status_query_reports_counters_and_latency(client, bridge, demo_frames):
-    import json
-
     pub = markers_pub(client)
     poses = Poses(client)
     send(pub, demo_frames, range(0, 20))
