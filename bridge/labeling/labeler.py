@@ -237,8 +237,9 @@ class Labeler:
         """Label every cloud of work with method (sets each cloud's ``best``)."""
         if method == "rpa":
             self._views(work, "rpa", [self._rpa_frame(c.points)[None] for c in work], "rpa")
-        elif method == "pca":
-            self._views(work, "pca", [pca_frames(c.points[None]) for c in work], "pca")
+        elif method == "pca":  # a view the side test kept is reused (no known labels), and kept
+            fresh = [c for c in work if c.known is not None or not self._cached_pca(c, keep=True)]
+            self._views(fresh, "pca", [pca_frames(c.points[None]) for c in fresh], "pca")
         elif method == "multi":
             self._multi(work)
             for c in work:
@@ -486,9 +487,12 @@ class Labeler:
         while len(self._pca_views) > PCA_VIEWS_KEPT:
             self._pca_views.pop(next(iter(self._pca_views)))
 
-    def _cached_pca(self, c: _Cloud) -> bool:
-        """Give c the PCA view remembered for its points, if any (whether it did)."""
-        hit = self._pca_views.pop(c.points.tobytes(), None)
+    def _cached_pca(self, c: _Cloud, keep: bool = False) -> bool:
+        """Give c the PCA view remembered for its points, if any (whether it did); keep: leave
+        it remembered (a PCA labeling, which a PalmP search on the same points may follow).
+        """
+        key = c.points.tobytes()
+        hit = self._pca_views.get(key) if keep else self._pca_views.pop(key, None)
         if hit is None:
             return False
         view, c.predicted = hit

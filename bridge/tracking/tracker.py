@@ -12,7 +12,9 @@ every free label's modelled place is left out until it persists (a ghost of one 
 CNN call); the rest go to the labeler with the carried labels as ``known``; a hand with too
 few carried labels, a long time gap, or a labeling that fails the plausibility check is labeled
 from scratch (and one that jumped is reset by ``SceneTracker`` first), first with the
-configured method and then with the retry method ("multi"). A from-scratch labeling identical
+configured method and then with the retry method ("multi"); a hand with no tracked labels to
+keep first tries the cheap ``scratch_method`` ("pca", whose view the side test of a new hand
+already ran) and keeps it when it passes the check. A from-scratch labeling identical
 to the rejected tracked one is accepted: two independent labelings agreeing outvote the check;
 so is one that agrees with it on every label but those the shape test doubted. When every
 labeling fails, the partial relabel is tried without the worst of its new labels, then the
@@ -155,6 +157,18 @@ class TrackerConfig:
     1.71 -> 0.50 % and 99.46 -> 99.50 %; User 4 capture2 3.53 -> 1.98 % and 98.23 -> 97.90 %;
     with 2 ghosts a frame 91.25 -> 91.00 %; one hand 99.38 -> 99.29 %. Off by default: a
     labeling the check caught goes out for a frame (capture2 loses a third of a point).
+    scratch_method: a relabel from scratch (a new or lost hand: no tracked labels to keep)
+    first takes this method's labeling and keeps it when the check passes; otherwise
+    ``method`` and ``retry_method`` follow as before, within ``max_cnn_calls`` not counting
+    this one (None: off). PCA's view of a new hand is the one its side test ran, which the
+    labeler keeps, so where hands are found again this costs an IK check and no inference,
+    and PalmP's triad search and view (and Multi's, for a hidden triad marker) are saved when
+    it passes. Demo replay with bursts, two hands (``frame_cost``), None -> "pca": the frame
+    where both hands are found again 5.9-6.1 -> 4.0-4.2 ms of work on the AMD EPYC VM (the
+    fourth, with a hidden triad marker, 15-17 -> 4.2 ms), the PCA labeling kept in 14 of 16
+    relabels from scratch; frames right 99.33 % either way (one hand 99.38 %, 240 Hz
+    interpolated 99.46 %), with 2 ghosts a frame 91.25 -> 91.38 %, ghosts lasting up to 60
+    frames 84.46 -> 84.71 %; User 4 capture2 98.23 -> 98.24 % (kept in 234 of 268).
     backend: where the learnt-shape arithmetic runs (the distance statistics, the swap search,
     the shape z-scores): "compiled" (``bridge.tracking._shape_kernel``, the same arithmetic
     in C++: a two-hand frame 1.33 -> 1.05 ms on the AMD EPYC VM), "python", or "auto" (compiled
@@ -183,6 +197,7 @@ class TrackerConfig:
     defer_confirmation: bool = False
     ghost_model_mm: float = 25.0
     ghost_persist_mm: float = 20.0
+    scratch_method: str | None = "pca"
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -494,10 +509,20 @@ class HandTracker:
             # a doubted anchor is not kept: the CNN would have to agree with it
             anchored = (self._anchored(np.where(doubted, -1, carried_try[0]))
                         if carried_try is not None else None)
+            cap = cfg.max_cnn_calls
+            if carried_try is None and cfg.scratch_method is not None:
+                res = self.label_fn(pts, method=cfg.scratch_method, side=self.side, known=None)
+                calls += 1
+                cap += 1  # not counted against max_cnn_calls
+                labels = _as_labels(res.labels, n, self.n_labels)
+                ok, cost, payload = self._check(labels, pts)
+                if ok:
+                    return self._accept(pts, t_ns, labels, "relabeled", res.method,
+                                        int((labels >= 0).sum()), calls, payload)
             for method in dict.fromkeys((cfg.method, cfg.retry_method)):
                 if method in answered:  # PalmP fell back to Multi's views: no second Multi
                     continue
-                if calls >= cfg.max_cnn_calls:
+                if calls >= cap:
                     break
                 res = self.label_fn(pts, method=method, side=self.side, known=anchored)
                 answered.add(res.method)

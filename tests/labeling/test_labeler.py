@@ -224,6 +224,25 @@ def test_palmp_after_side_of_reuses_its_pca_view_with_the_same_labels(demo_frame
             assert reused.times.views == fresh.times.views
 
 
+def test_pca_after_side_of_reuses_its_view_and_leaves_it_for_palmp(demo_frames):
+    fresh, reused = Labeler.from_models(MODELS), Labeler.from_models(MODELS)
+    rng = np.random.default_rng(6)
+    for side in ("left", "right"):
+        for f in demo_frames[side][::75]:
+            pts, _ = unlabeled_cloud(f, 0, rng)
+            assert reused.side_of(pts)[0] == side
+            reused.times.reset()
+            got = reused.label(pts, "pca", side)
+            assert reused.times.views == 0  # the side test's view, no inference
+            np.testing.assert_array_equal(got.labels, fresh.label(pts, "pca", side).labels)
+            reused.label(pts, "palmp", side)
+            assert reused.times.views == 1  # still kept: PalmP runs only its own view
+            known = np.where(got.labels == 0, 0, -1)
+            reused.times.reset()
+            reused.label(pts, "pca", side, known=known)  # known labels: a view of its own
+            assert reused.times.views == 1
+
+
 def test_palmp_without_a_triad_falls_back_to_multi(labeler, user4_frames, markerset):
     rng = np.random.default_rng(5)
     right = total = 0

@@ -197,9 +197,27 @@ def test_no_multi_retry_when_palmp_already_answered_with_multi(truth_labeler, de
     def label(points_mm, **kwargs):
         return FellBack(truth_labeler.label(points_mm, **kwargs))
 
-    tracker = HandTracker(label, "right", 19, check=lambda markers: (False, 1.0, None))
+    tracker = HandTracker(label, "right", 19, TrackerConfig(scratch_method=None),
+                          check=lambda markers: (False, 1.0, None))
     run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(9))
     assert [m for m, _, _ in truth_labeler.calls] == ["palmp"]  # rejected, and no second Multi
+
+
+def test_a_relabel_from_scratch_keeps_the_scratch_methods_labeling_when_it_passes(
+        truth_labeler, demo_frames):
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=lambda m: (True, 1.0, None))
+    _, (res,) = run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(9))
+    assert [m for m, _, _ in truth_labeler.calls] == ["pca"]  # the default scratch_method
+    assert res.state == "relabeled" and res.method == "pca" and res.cnn_calls == 1
+
+
+def test_a_rejected_scratch_labeling_is_followed_by_palmp_and_multi_outside_the_cap(
+        truth_labeler, demo_frames):
+    tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(max_cnn_calls=2),
+                          check=lambda m: (False, 1.0, None))
+    _, (res,) = run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(9))
+    assert [m for m, _, _ in truth_labeler.calls] == ["pca", "palmp", "multi"]
+    assert res.state == "implausible" and res.cnn_calls == 3
 
 
 def test_every_labeling_implausible_resets_the_track(truth_labeler, demo_frames):
@@ -296,7 +314,7 @@ def test_a_hand_frame_calls_the_cnn_at_most_max_cnn_calls_times(truth_labeler, d
     def check(markers):  # accepts until told not to
         return verdict["ok"], 1.0, np.ones(19)
 
-    config = TrackerConfig(max_cnn_calls=cap, ghost_model_mm=0.0)
+    config = TrackerConfig(max_cnn_calls=cap, ghost_model_mm=0.0, scratch_method=None)
     lost = HandTracker(truth_labeler.label, "right", 19, config, check=check,
                        marker_errors=lambda err: err)
     verdict["ok"] = False
@@ -406,7 +424,7 @@ def test_all_labelings_implausible_returns_the_cheapest(truth_labeler, demo_fram
         return labels if method == "palmp" else np.roll(labels, 1)
 
     truth_labeler.wrong = wrong
-    tracker = HandTracker(truth_labeler.label, "right", 19,
+    tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(scratch_method=None),
                           check=lambda m: (False, next(costs), None))
     _, results = run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(10))
     assert results[0].state == "implausible" and results[0].method == "palmp"
