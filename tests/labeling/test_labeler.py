@@ -207,40 +207,44 @@ def test_sides_of_tests_several_hands_in_one_batch_as_side_of_does_each(labeler,
             assert alone[0] == side and abs(alone[1] - margin) < 0.1 * margin
 
 
+def side_tested(labeler, demo_frames, step, seed):
+    """(side, points) of every step-th demo frame of each hand, after labeler.side_of ran on
+    the points (and found the side); the labeler keeps that test's PCA views.
+    """
+    rng = np.random.default_rng(seed)
+    for side in ("left", "right"):
+        for f in demo_frames[side][::step]:
+            pts, _ = unlabeled_cloud(f, 0, rng)
+            assert labeler.side_of(pts)[0] == side
+            yield side, pts
+
+
 def test_palmp_after_side_of_reuses_its_pca_view_with_the_same_labels(demo_frames):
     fresh, reused = Labeler.from_models(MODELS), Labeler.from_models(MODELS)
-    rng = np.random.default_rng(5)
-    for side in ("left", "right"):
-        for f in demo_frames[side][::50]:
-            pts, _ = unlabeled_cloud(f, 0, rng)
-            assert reused.side_of(pts)[0] == side
-            fresh.times.reset()
-            reused.times.reset()
-            want, got = fresh.label(pts, "palmp", side), reused.label(pts, "palmp", side)
-            assert reused.times.views == fresh.times.views - 1  # the PCA view was kept
-            np.testing.assert_array_equal(got.labels, want.labels)
-            reused.times.reset()
-            reused.label(pts, "palmp", side)  # used once: a second search runs its own
-            assert reused.times.views == fresh.times.views
+    for side, pts in side_tested(reused, demo_frames, 50, 5):
+        fresh.times.reset()
+        reused.times.reset()
+        want, got = fresh.label(pts, "palmp", side), reused.label(pts, "palmp", side)
+        assert reused.times.views == fresh.times.views - 1  # the PCA view was kept
+        np.testing.assert_array_equal(got.labels, want.labels)
+        reused.times.reset()
+        reused.label(pts, "palmp", side)  # used once: a second search runs its own
+        assert reused.times.views == fresh.times.views
 
 
 def test_pca_after_side_of_reuses_its_view_and_leaves_it_for_palmp(demo_frames):
     fresh, reused = Labeler.from_models(MODELS), Labeler.from_models(MODELS)
-    rng = np.random.default_rng(6)
-    for side in ("left", "right"):
-        for f in demo_frames[side][::75]:
-            pts, _ = unlabeled_cloud(f, 0, rng)
-            assert reused.side_of(pts)[0] == side
-            reused.times.reset()
-            got = reused.label(pts, "pca", side)
-            assert reused.times.views == 0  # the side test's view, no inference
-            np.testing.assert_array_equal(got.labels, fresh.label(pts, "pca", side).labels)
-            reused.label(pts, "palmp", side)
-            assert reused.times.views == 1  # still kept: PalmP runs only its own view
-            known = np.where(got.labels == 0, 0, -1)
-            reused.times.reset()
-            reused.label(pts, "pca", side, known=known)  # known labels: a view of its own
-            assert reused.times.views == 1
+    for side, pts in side_tested(reused, demo_frames, 75, 6):
+        reused.times.reset()
+        got = reused.label(pts, "pca", side)
+        assert reused.times.views == 0  # the side test's view, no inference
+        np.testing.assert_array_equal(got.labels, fresh.label(pts, "pca", side).labels)
+        reused.label(pts, "palmp", side)
+        assert reused.times.views == 1  # still kept: PalmP runs only its own view
+        known = np.where(got.labels == 0, 0, -1)
+        reused.times.reset()
+        reused.label(pts, "pca", side, known=known)  # known labels: a view of its own
+        assert reused.times.views == 1
 
 
 def test_palmp_without_a_triad_falls_back_to_multi(labeler, user4_frames, markerset):
