@@ -229,8 +229,7 @@ class HandSplitter:
         anchors = {s: a[np.isfinite(a).all(axis=1)] for s, a in (anchors or {}).items()}
         tracked = [s for s in cfg.sides if s in anchors and len(anchors[s])]
         out: dict[str, HandCluster] = {}
-        owner = np.empty(len(points), dtype=np.int64)
-        owner.fill(-1)
+        owner = np.full(len(points), -1, dtype=np.int64)
         if tracked:
             which, dist, to_points = _nearest(points, [anchors[s] for s in tracked])
             near = dist <= cfg.track_gate_mm

@@ -285,13 +285,9 @@ class _ShapeStats:
                                        float(self.horizon))
             return
         seen = np.isfinite(markers[:, 0])
-        if np.count_nonzero(seen) == len(seen):  # every marker seen (most frames)
-            both = self._off_diagonal
-            d = _pairwise(markers)
-        else:
-            both = seen[:, None] & seen[None, :]
-            both &= self._off_diagonal
-            d = _pairwise(np.where(seen[:, None], markers, 0.0))
+        both = seen[:, None] & seen[None, :]
+        both &= self._off_diagonal
+        d = _pairwise(np.where(seen[:, None], markers, 0.0))
         self.count += both
         alpha = both / np.minimum(np.maximum(self.count, 1.0), self.horizon)
         delta = (d - self.mean) * both

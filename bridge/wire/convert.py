@@ -332,9 +332,7 @@ class HandPoseOut:
             arrays[name] = arr
         # one finite check over every value that goes on the wire (the error path says where)
         floats = [markers[valid].ravel()] + [arrays[n].ravel() for n in _POSE_SHAPES]
-        # a sum is finite when every value is (the exact test runs only when it is not)
-        if (not math.isfinite(float(np.concatenate(floats).sum()))
-                and not np.isfinite(np.concatenate(floats)).all()):
+        if not np.isfinite(np.concatenate(floats)).all():
             if not np.isfinite(markers[valid]).all():
                 raise InvalidPose("non-finite position of a marker with marker_valid True")
             bad = next(n for n in _POSE_SHAPES if not np.isfinite(arrays[n]).all())
@@ -342,7 +340,7 @@ class HandPoseOut:
         quats = np.concatenate(
             [arrays["wrist_orientation_xyzw"].reshape(-1, 4), arrays["openxr_orientations_xyzw"]]
         )
-        if len(quats) and np.abs((quats * quats).sum(axis=1) - 1.0).max() > 2e-3:
+        if len(quats) and np.abs(np.einsum("ij,ij->i", quats, quats) - 1.0).max() > 2e-3:
             raise InvalidPose(
                 "a quaternion of wrist_orientation_xyzw or "
                 "openxr_orientations_xyzw has a norm that is not 1"
