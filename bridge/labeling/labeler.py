@@ -383,23 +383,28 @@ class Labeler:
         """Triads worth a PalmP view, most plausible first, at most ``triad_hypotheses``, as
         (triad points (3, 3) mm, the points that orient the frame (n, 3) mm).
 
-        The points nearest to where the PCA view predicts the three triad markers; where one
-        of them has no point within triad_seen_mm (occluded) and triad_estimate is on, the
-        seen ones with the PCA view's prediction for the missing one; where the nearest
-        points fail the side-length check, combinations of the two nearest points to each;
-        where none passes, the best geometric triangle match (bridge.labeling.triad).
+        Where one of the three triad markers has no point within triad_seen_mm of where the
+        PCA view predicts it (occluded) and triad_estimate is on, the seen ones with the third
+        placed from the triad's side lengths come first; then the points nearest to the
+        predicted places; where those fail the side-length check, combinations of the two
+        nearest points to each; where none passes, the best geometric triangle match
+        (bridge.labeling.triad). The search stops once it has enough hypotheses.
         """
         d = self._triad_distances(c, tri)
-        hyps = [(c.points[list(h)], c.points) for h in self._triad_indices(c, d)]
-        if c.triad_doubtful and self.triad_estimate and d is not None:
+        hyps: list[tuple[np.ndarray, np.ndarray]] = []
+        if d is not None:
             first = d.argmin(axis=1)
-            seen = d[[0, 1, 2], first] <= self.triad_seen_mm
-            distinct = len(set(first[seen].tolist())) == seen.sum()
-            if distinct and seen.sum() == 2:
+            near = d[[0, 1, 2], first]
+            c.triad_doubtful = self.triad_seen_mm is not None and near.max() > self.triad_seen_mm
+            seen = near <= self.triad_seen_mm if c.triad_doubtful else None
+            if (seen is not None and self.triad_estimate and seen.sum() == 2
+                    and len(set(first[seen].tolist())) == 2):
                 est = c.points[first].copy()
                 missing = int(np.flatnonzero(~seen)[0])
                 est[missing] = self._third_triad_marker(est, missing, c.predicted[tri[missing]])
-                hyps.insert(0, (est, np.concatenate([c.points, est[[missing]]])))
+                hyps.append((est, np.concatenate([c.points, est[[missing]]])))
+        if len(hyps) < self.triad_hypotheses:
+            hyps += [(c.points[list(h)], c.points) for h in self._triad_indices(c, d)]
         return hyps[: self.triad_hypotheses]
 
     @staticmethod
@@ -417,9 +422,6 @@ class Labeler:
         hyps: list[tuple[int, ...]] = []
         if d is not None:
             first = d.argmin(axis=1)
-            # a triad marker is not where the PCA view expects it: occluded, or a ghost nearby
-            c.triad_doubtful = (self.triad_seen_mm is not None
-                                and d[[0, 1, 2], first].max() > self.triad_seen_mm)
             distinct = len(set(first.tolist())) == 3
             if distinct and self._triad_error(c.points[first]) <= self.triad_tol_mm:
                 hyps.append(tuple(int(i) for i in first))
