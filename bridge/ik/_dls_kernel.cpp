@@ -88,6 +88,12 @@ class DlsKernel {
     const Index nv = model_.nv;
     if (support_.rows() != static_cast<Index>(marker_frames_.size()) || support_.cols() != nv)
       throw std::invalid_argument("support must be (markers, nv)");
+    for (Index r = 0; r < support_.rows(); ++r) {  // the velocities that move each marker
+      std::vector<Index> cols;
+      for (Index c = 0; c < nv; ++c)
+        if (support_(r, c) != 0.0) cols.push_back(c);
+      support_cols_.push_back(cols);
+    }
     if (lower_.size() != nv - 6 || upper_.size() != nv - 6)
       throw std::invalid_argument("limits must have nv - 6 entries");
     if (abd_v_.size() != flex_v_.size() || abd_limit_.size() != static_cast<Index>(abd_v_.size()))
@@ -122,29 +128,42 @@ class DlsKernel {
       if (v < 0 || v >= static_cast<int>(marker_frames_.size()))
         throw std::out_of_range("visible marker index out of range");
     RowMatrixXd e(k, 3);
-    MatrixXd jm(3 * k, nv), a(nv, nv);
+    MatrixXd a(nv, nv);
     VectorXd g(nv), dq(nv), q_next(nq);
+    // each marker's Jacobian (3 x its support: the wrist and its finger's joints), column
+    // blocks of the stacked Jacobian that is zero elsewhere; the normal matrix and the
+    // gradient are summed block by block instead of through the mostly zero (3K x nv) matrix
+    std::vector<Eigen::Matrix<double, 3, Eigen::Dynamic>> jac(k);
     std::vector<Index> blocked;
     blocked.reserve(na);
     int it = 0;
     while (true) {
-      pinocchio::computeJointJacobians(model_, data_, q);
+      if (it == max_it)  // the last pass only needs the placements for the final errors
+        pinocchio::forwardKinematics(model_, data_, q);
+      else
+        pinocchio::computeJointJacobians(model_, data_, q);
       pinocchio::updateFramePlacements(model_, data_);
       for (Index r = 0; r < k; ++r)
         e.row(r) = obs.row(r) - data_.oMf[marker_frame(visible[r])].translation().transpose();
       if (it == max_it) return {q, e, it};
+      a = normal;
+      g.setZero();
       for (Index r = 0; r < k; ++r) {
         const Eigen::Vector3d p = data_.oMf[marker_frame(visible[r])].translation();
-        const auto jlin = data_.J.topRows<3>();
-        const auto jang = data_.J.bottomRows<3>();
-        // the velocity of a point moving with the joint: v - p x w
-        jm.middleRows<3>(3 * r) = jlin - pinocchio::skew(p) * jang;
-        for (Index c = 0; c < nv; ++c)
-          if (support_(visible[r], c) == 0.0) jm.middleRows<3>(3 * r).col(c).setZero();
+        const Eigen::Vector3d er = e.row(r).transpose();
+        const std::vector<Index>& cols = support_cols_[visible[r]];
+        const Index s = static_cast<Index>(cols.size());
+        auto& jr = jac[r];
+        jr.resize(3, s);
+        for (Index j = 0; j < s; ++j) {  // the velocity of a point moving with the joint: v - p x w
+          const auto col = data_.J.col(cols[j]);
+          jr.col(j) = col.head<3>() - p.cross(col.tail<3>());
+        }
+        for (Index i = 0; i < s; ++i) {
+          g[cols[i]] += jr.col(i).dot(er);
+          for (Index j = 0; j < s; ++j) a(cols[i], cols[j]) += jr.col(i).dot(jr.col(j));
+        }
       }
-      a.noalias() = jm.transpose() * jm;
-      a += normal;
-      g.noalias() = jm.transpose() * Eigen::Map<const VectorXd>(e.data(), 3 * k);
       g.tail(na).noalias() -= tie_ata * q.tail(na);
       if (w_af != 0.0) abduction_flexion_prior(q, a, g, w_af);
       const auto ang = q.tail(na);
@@ -169,8 +188,18 @@ class DlsKernel {
       }
       q = q_next;
       ++it;
-      const VectorXd moved = jm * dq;  // NaN never converges, as in Python (NaN < tol is false)
-      if (moved.allFinite() && moved.cwiseAbs().maxCoeff() < tolerance) max_it = it;
+      // how far the step moves each marker; NaN never converges, as in Python (NaN < tol is
+      // false)
+      double moved = 0.0;
+      bool finite = true;
+      for (Index r = 0; r < k; ++r) {
+        const std::vector<Index>& cols = support_cols_[visible[r]];
+        Eigen::Vector3d step = Eigen::Vector3d::Zero();
+        for (size_t j = 0; j < cols.size(); ++j) step += jac[r].col(j) * dq[cols[j]];
+        finite = finite && step.allFinite();
+        moved = std::max(moved, step.cwiseAbs().maxCoeff());
+      }
+      if (finite && moved < tolerance) max_it = it;
     }
   }
 
@@ -246,6 +275,7 @@ class DlsKernel {
   std::vector<int> frame_ids_;
   std::vector<int> marker_frames_;
   RowMatrixXd support_;
+  std::vector<std::vector<Index>> support_cols_;  // per marker: the velocities that move it
   VectorXd lower_, upper_;
   std::vector<int> abd_v_, flex_v_;
   VectorXd abd_limit_;
