@@ -141,17 +141,26 @@ def _nearest(points: np.ndarray, anchors: list[np.ndarray]
              ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """For each point: index of the anchor set with the nearest anchor, and that distance;
     for each anchor set, each anchor's distance to the nearest point (mm).
+
+    One distance table for all the sets (a single cdist: its per-call checks cost more than
+    the distances at this size).
     """
     best = np.full(len(points), np.inf)
     which = np.full(len(points), -1, dtype=np.int64)
+    ends = np.cumsum([len(a) for a in anchors])
+    d_all = (cdist(points, np.concatenate(anchors)) if len(points) and len(ends) and ends[-1]
+             else None)
     to_points = []
     for h, a in enumerate(anchors):
         if len(a) == 0:
             to_points.append(np.empty(0))
             continue
-        d_all = cdist(points, a)
-        d = d_all.min(axis=1)
-        to_points.append(d_all.min(axis=0) if len(points) else np.full(len(a), np.inf))
+        if d_all is None:
+            to_points.append(np.full(len(a), np.inf))
+            continue
+        block = d_all[:, ends[h] - len(a): ends[h]]
+        d = block.min(axis=1)
+        to_points.append(block.min(axis=0))
         closer = d < best
         best[closer], which[closer] = d[closer], h
     return which, best, to_points
