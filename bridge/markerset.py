@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from importlib import resources
 from pathlib import Path
 
@@ -43,7 +43,7 @@ class MarkerSet:
         if min(self.triad_sides_mm) <= 0:
             raise ValueError(f"triad side lengths must be positive, got {self.triad_sides_mm}")
 
-    @property
+    @cached_property
     def names(self) -> tuple[str, ...]:
         """Marker names in label order."""
         return tuple(m.name for m in self.markers)
@@ -58,7 +58,7 @@ class MarkerSet:
         except ValueError:
             raise UnknownMarker(name, self.names) from None
 
-    @property
+    @cached_property
     def triad_indices(self) -> tuple[int, int, int]:
         """Label indices of the three rigid back-of-hand markers."""
         a, b, c = (self.index(n) for n in self.triad)
