@@ -68,14 +68,20 @@ def palm_frames(
     centroid of the other observed points, projected into the triad plane.
     """
     d = cross(triads[:, 1] - triads[:, 0], triads[:, 2] - triads[:, 0])
-    d = np.where(np.asarray(flip)[..., None] if np.ndim(flip) else flip, -d, d)
+    if np.ndim(flip):
+        d = np.where(np.asarray(flip)[..., None], -d, d)
+    elif flip:
+        d = -d
     ok = np.isfinite(points).all(axis=-1)
-    total = np.where(ok[..., None], points, 0.0).sum(axis=1) - triads.sum(axis=1)
-    count = np.maximum(ok.sum(axis=1) - 3, 1)[:, None]
+    n_ok = ok.sum(axis=1)
+    seen = points if n_ok.min() == points.shape[1] else np.where(ok[..., None], points, 0.0)
+    total = seen.sum(axis=1) - triads.sum(axis=1)
+    count = np.maximum(n_ok - 3, 1)[:, None]
     centre = triads.mean(axis=1)
     toward = total / count - centre
-    degenerate = ok.sum(axis=1) <= 3
-    toward[degenerate] = triads[degenerate, 0] - centre[degenerate]
+    degenerate = n_ok <= 3
+    if degenerate.any():
+        toward[degenerate] = triads[degenerate, 0] - centre[degenerate]
     return frame_from_axes(toward, d)
 
 
