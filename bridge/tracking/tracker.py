@@ -308,6 +308,17 @@ def _pairwise(p: np.ndarray) -> np.ndarray:
     return cdist(p, p)
 
 
+def _median_rows(x: np.ndarray) -> np.ndarray:
+    """``np.median(x, axis=0)`` of finite rows x (K >= 1, D), without its general-case
+    overhead (about 30 us against 3 at K = 15): the same partition and the same mean.
+    """
+    h = len(x) // 2
+    if len(x) % 2:
+        return np.partition(x, h, axis=0)[h]
+    p = np.partition(x, [h - 1, h], axis=0)
+    return (p[h - 1] + p[h]) / 2.0
+
+
 def _sq_dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(A, B) squared distances between the rows of a and b, mm^2."""
     return cdist(a, b, "sqeuclidean")
@@ -637,7 +648,7 @@ class HandTracker:
         """
         cfg = self.config
         has = carried >= 0
-        model = self._model_mm + np.median(pts[has] - self._pos[carried[has]], axis=0)
+        model = self._model_mm + _median_rows(pts[has] - self._pos[carried[has]])
         placed = np.isfinite(model[:, 0])
         placed[carried[has]] = False
         free = np.flatnonzero(placed)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bridge.errors import TrackerConfigError
-from bridge.tracking.tracker import HandTracker, TrackerConfig
+from bridge.tracking.tracker import HandTracker, TrackerConfig, _median_rows
 
 DT_NS = 8_333_333  # 120 Hz
 
@@ -725,3 +725,11 @@ def test_without_deferral_the_relabel_runs_in_the_frame(truth_labeler, demo_fram
     _, results = run(tracker, truth_labeler, demo_frames["right"][:6], np.random.default_rng(12))
     assert not results[5].deferred and results[5].cnn_calls == 1
     assert tracker.confirm() is None
+
+
+@pytest.mark.parametrize("k", [1, 2, 7, 18, 19])
+def test_the_row_median_is_numpys(k):
+    rng = np.random.default_rng(k)
+    for _ in range(50):
+        x = np.round(rng.normal(size=(k, 3)) * 20, 1)  # ties too
+        assert np.array_equal(_median_rows(x), np.median(x, axis=0))
