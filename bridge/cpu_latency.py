@@ -10,6 +10,11 @@ Closing the device, or the process ending, withdraws the request.
 ``handbridge serve --cpu-latency-us N`` holds one (setting ``cpu_latency_us``). Writing needs
 root or access to the device (``chmod``/a udev rule); where it cannot be held (another OS, no
 permission) the bridge says why in its log and in its status and runs without it.
+
+Only a cpuidle driver acts on the request: without one (``/sys/devices/system/cpu/cpuidle/
+current_driver`` reads "none", as in the Firecracker VM this was measured on) an idle core
+halts whatever was asked. The request then holds but does nothing, and the state, the log and
+the status say so.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from dataclasses import dataclass
 
 log = logging.getLogger(__name__)
 DEVICE = "/dev/cpu_dma_latency"
+CPUIDLE_DRIVER = "/sys/devices/system/cpu/cpuidle/current_driver"
 
 
 def valid_us(value: object) -> bool:
@@ -33,11 +39,13 @@ class CpuLatencyRequest:
     """A request for idle-state exit latencies of at most max_us microseconds on every core.
 
     ``hold()`` opens the device and writes the value; ``release()`` closes it (idempotent).
-    ``state`` says what happened: "held N us", "refused: <why>" or "released".
+    ``state`` says what happened: "held N us", "held N us (no effect: no cpuidle driver)",
+    "refused: <why>" or "released". cpuidle_driver: the sysfs file naming the driver.
     """
 
     max_us: int
     device: str = DEVICE
+    cpuidle_driver: str = CPUIDLE_DRIVER
 
     def __post_init__(self) -> None:
         if not valid_us(self.max_us):
@@ -66,8 +74,22 @@ class CpuLatencyRequest:
             return self._refused(exc)
         self._fd = fd
         self.state = f"held {self.max_us} us"
-        log.info("CPU latency request of %d us held (%s)", self.max_us, self.device)
+        if self._no_cpuidle_driver():
+            self.state += " (no effect: no cpuidle driver)"
+            log.warning("CPU latency request of %d us held, but this kernel has no cpuidle "
+                        "driver (%s): idle cores halt regardless", self.max_us,
+                        self.cpuidle_driver)
+        else:
+            log.info("CPU latency request of %d us held (%s)", self.max_us, self.device)
         return True
+
+    def _no_cpuidle_driver(self) -> bool:
+        """Whether the kernel says it has no cpuidle driver (unreadable: not known, False)."""
+        try:
+            with open(self.cpuidle_driver) as f:
+                return f.read().strip() == "none"
+        except OSError:
+            return False
 
     def release(self) -> None:
         """Withdraw the request (nothing when not held)."""

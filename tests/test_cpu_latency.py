@@ -13,7 +13,9 @@ from bridge.cpu_latency import CpuLatencyRequest
 def test_the_request_is_written_and_held_until_released(tmp_path: Path) -> None:
     device = tmp_path / "cpu_dma_latency"
     device.write_bytes(b"")
-    with CpuLatencyRequest(20, str(device)) as req:
+    driver = tmp_path / "current_driver"
+    driver.write_text("intel_idle\n")
+    with CpuLatencyRequest(20, str(device), str(driver)) as req:
         assert req.held and req.state == "held 20 us"
         assert req.hold()  # holding twice keeps the one request
         assert struct.unpack("=i", device.read_bytes()) == (20,)
@@ -41,3 +43,17 @@ def test_a_device_that_opens_but_takes_no_write_is_refused_and_closed() -> None:
 def test_a_bad_value_is_refused(bad) -> None:
     with pytest.raises(ValueError, match="microseconds"):
         CpuLatencyRequest(bad)
+
+
+@pytest.mark.parametrize("driver, note", [("none\n", True), ("haltpoll\n", False), (None, False)])
+def test_a_kernel_without_cpuidle_driver_holds_the_request_without_effect(tmp_path: Path, caplog,
+                                                                         driver, note) -> None:
+    device = tmp_path / "cpu_dma_latency"
+    device.write_bytes(b"")
+    path = tmp_path / "current_driver"  # None: the file is missing, nothing is known
+    if driver is not None:
+        path.write_text(driver)
+    with CpuLatencyRequest(0, str(device), str(path)) as req:
+        assert req.held
+        assert req.state == ("held 0 us (no effect: no cpuidle driver)" if note else "held 0 us")
+        assert ("idle cores halt regardless" in caplog.text) == note

@@ -45,8 +45,11 @@ def test_the_cpu_latency_request_is_held_while_the_service_runs(tmp_path, monkey
 
     device = tmp_path / "cpu_dma_latency"
     device.write_bytes(b"")
+    driver = tmp_path / "current_driver"  # a kernel whose idle states obey the request
+    driver.write_text("acpi_idle\n")
     monkeypatch.setattr(service_module, "CpuLatencyRequest",
-                        functools.partial(CpuLatencyRequest, device=str(device)))
+                        functools.partial(CpuLatencyRequest, device=str(device),
+                                          cpuidle_driver=str(driver)))
     assert BridgeService(BridgeSettings(), zenoh.Config(), print,
                          warm_up=False).counters_dict()["cpu_latency"] == "off"
     conf = loopback_config(listen=[f"tcp/127.0.0.1:{free_tcp_port()}"])
