@@ -50,9 +50,10 @@ class DlsKernel {
             const std::vector<Matrix4dRow>& frame_placements, const std::vector<int>& marker_frames,
             const RowMatrixXd& support, const VectorXd& lower, const VectorXd& upper,
             const std::vector<int>& abduction_v, const std::vector<int>& flexion_v,
-            const VectorXd& abduction_limit)
-      : marker_frames_(marker_frames), support_(support), lower_(lower), upper_(upper),
-        abd_v_(abduction_v), flex_v_(flexion_v), abd_limit_(abduction_limit) {
+            const VectorXd& abduction_limit, const std::vector<int>& output_frames)
+      : marker_frames_(marker_frames), output_frames_(output_frames), support_(support),
+        lower_(lower), upper_(upper), abd_v_(abduction_v), flex_v_(flexion_v),
+        abd_limit_(abduction_limit) {
     if (joint_types.size() != parents.size() || joint_types.size() != placements.size() ||
         static_cast<Index>(joint_types.size()) != axes.rows() || axes.cols() != 3)
       throw std::invalid_argument("joint tables disagree in length");
@@ -85,6 +86,7 @@ class DlsKernel {
                            pinocchio::OP_FRAME))));
     }
     for (int f : marker_frames_) check_frame(f);
+    for (int f : output_frames_) check_frame(f);
     const Index nv = model_.nv;
     if (support_.rows() != static_cast<Index>(marker_frames_.size()) || support_.cols() != nv)
       throw std::invalid_argument("support must be (markers, nv)");
@@ -217,6 +219,25 @@ class DlsKernel {
     return out;
   }
 
+  // The solve's outputs from the current placements: positions (n, 3), metres, and
+  // orientations (n, 4) of the output frames given at construction (the OpenXR joints), and
+  // every marker's place (M, 3) in millimetres; mirror: x -> -x (quaternions (x, -y, -z, w)),
+  // a left hand's outputs from the canonical right-hand model, as IKSolver._pose did in numpy.
+  std::tuple<RowMatrixXd, RowMatrixXd, RowMatrixXd> outputs(bool mirror) const {
+    RowMatrixXd pos = positions(output_frames_), quat = orientations(output_frames_);
+    RowMatrixXd markers(marker_frames_.size(), 3);
+    for (size_t i = 0; i < marker_frames_.size(); ++i)
+      markers.row(i) = data_.oMf[marker_frame(static_cast<int>(i))].translation().transpose() *
+                       1e3;
+    if (mirror) {
+      pos.col(0) *= -1.0;
+      quat.col(1) *= -1.0;
+      quat.col(2) *= -1.0;
+      markers.col(0) *= -1.0;
+    }
+    return {pos, quat, markers};
+  }
+
   // Orientations (n, 4) of the given frames as unit quaternions (x, y, z, w), w >= 0.
   RowMatrixXd orientations(const std::vector<int>& frames) const {
     RowMatrixXd out(frames.size(), 4);
@@ -274,6 +295,7 @@ class DlsKernel {
   pinocchio::Data data_;
   std::vector<int> frame_ids_;
   std::vector<int> marker_frames_;
+  std::vector<int> output_frames_;  // the OpenXR joints' frames, for outputs()
   RowMatrixXd support_;
   std::vector<std::vector<Index>> support_cols_;  // per marker: the velocities that move it
   VectorXd lower_, upper_;
@@ -290,11 +312,11 @@ PYBIND11_MODULE(_dls_kernel, m) {
                     const std::vector<Matrix4dRow>&, const std::vector<int>&,
                     const std::vector<Matrix4dRow>&, const std::vector<int>&, const RowMatrixXd&,
                     const VectorXd&, const VectorXd&, const std::vector<int>&,
-                    const std::vector<int>&, const VectorXd&>(),
+                    const std::vector<int>&, const VectorXd&, const std::vector<int>&>(),
            py::arg("joint_types"), py::arg("parents"), py::arg("axes"), py::arg("placements"),
            py::arg("frame_parents"), py::arg("frame_placements"), py::arg("marker_frames"),
            py::arg("support"), py::arg("lower"), py::arg("upper"), py::arg("abduction_v"),
-           py::arg("flexion_v"), py::arg("abduction_limit"))
+           py::arg("flexion_v"), py::arg("abduction_limit"), py::arg("output_frames"))
       .def_property_readonly("nq", &DlsKernel::nq)
       .def_property_readonly("nv", &DlsKernel::nv)
       .def("iterate", &DlsKernel::iterate, py::arg("q"), py::arg("obs"), py::arg("visible"),
@@ -302,5 +324,6 @@ PYBIND11_MODULE(_dls_kernel, m) {
            py::arg("max_it"))
       .def("forward", &DlsKernel::forward, py::arg("q"))
       .def("positions", &DlsKernel::positions, py::arg("frames"))
-      .def("orientations", &DlsKernel::orientations, py::arg("frames"));
+      .def("orientations", &DlsKernel::orientations, py::arg("frames"))
+      .def("outputs", &DlsKernel::outputs, py::arg("mirror"));
 }

@@ -250,7 +250,8 @@ class IKSolver:
             frame_placements=[f.placement.homogeneous for f in m.frames],
             marker_frames=self._marker_frames, support=self._support,
             lower=self._lower, upper=self._upper, abduction_v=self._abd_v.tolist(),
-            flexion_v=self._flex_v.tolist(), abduction_limit=self._abd_limit)
+            flexion_v=self._flex_v.tolist(), abduction_limit=self._abd_limit,
+            output_frames=self._xr_frames)
         q = self._q_rest.copy()
         q[7:] = 0.5 * (self._lower + self._upper)  # a bent hand: every joint moves something
         kernel.forward(q)
@@ -444,27 +445,22 @@ class IKSolver:
         if self._kernel is not None:
             if not fresh:
                 self._kernel.forward(q)
-            pos = self._kernel.positions(self._xr_frames)
-            quat = self._kernel.orientations(self._xr_frames)
-            model_m = self._kernel.positions(self._marker_frames)
+            pos, quat, model_mm = self._kernel.outputs(self._mirror)
         else:
-            pos, quat, model_m = self._python_placements(q, wrist_q, fresh)
-        if self._mirror:  # in place (mirror_points, mirror_quat_xyzw): all four are fresh
-            pos[:, 0] *= -1.0
-            quat[:, 1:3] *= -1.0
+            pos, quat, model_mm = self._python_placements(q, wrist_q, fresh)
+        if self._mirror:  # in place (mirror_points, mirror_quat_xyzw): both are fresh
             wrist_p[0] *= -1.0
             wrist_q[1:3] *= -1.0
         angles = q[7:].copy()
         tie = (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
-        model_mm = model_m * 1e3
-        if self._mirror:
-            model_mm[:, 0] *= -1.0
         return IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, ok, reason, tie,
                         model_mm)
 
     def _python_placements(self, q: np.ndarray, wrist_q: np.ndarray,
                            fresh: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """OpenXR positions (26, 3) m and quaternions (26, 4), marker positions (M, 3) m."""
+        """OpenXR positions (26, 3) m and quaternions (26, 4), marker positions (M, 3) mm,
+        mirrored for a left hand (the kernel's ``outputs``, in numpy).
+        """
         d = self._d
         if not fresh:
             pin.framesForwardKinematics(self._m, d, q)
@@ -475,8 +471,13 @@ class IKSolver:
         rel = np.matmul(d.oMi[1].rotation.T, h[:, :3, :3])
         quat = matrix_to_quat_xyzw(rel) @ _left_product(wrist_q).T
         quat *= np.where(quat[:, 3:] < 0, -1.0, 1.0)
-        model_m = np.array([frames[i].translation for i in self._frame_ids])
-        return h[:, :3, 3], quat, model_m
+        pos = h[:, :3, 3]
+        model_mm = np.array([frames[i].translation for i in self._frame_ids]) * 1e3
+        if self._mirror:  # in place (mirror_points, mirror_quat_xyzw): all three are fresh
+            pos[:, 0] *= -1.0
+            quat[:, 1:3] *= -1.0
+            model_mm[:, 0] *= -1.0
+        return pos, quat, model_mm
 
     def _fail(self, vis: np.ndarray, reason: str) -> IKResult:
         return self._fallback._replace(ok=False, reason=reason, visible=vis, iterations=0,
