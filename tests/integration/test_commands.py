@@ -128,7 +128,7 @@ def test_bench_reports_the_documented_keys(tmp_path):
     assert report["resampled"] is True  # the publisher took --resample (a copy at 120 Hz)
     # the bridge took --cpu-latency-us (held as root, refused elsewhere) and --settings
     held = report["bridge_counters"]["cpu_latency"]
-    assert held == "held 50 us" or held.startswith("refused: "), held
+    assert held.startswith(("held 50 us", "refused: ")), held  # held: maybe without effect
     assert report["bridge_settings"] == str(settings)
     counters = report["bridge_counters"]  # the fast pinky at frames 193-195: deferred relabels
     assert counters["deferred"] >= 3 or report["frames_sent"] < 197, counters
