@@ -395,6 +395,7 @@ class Labeler:
         if d is not None:
             first = d.argmin(axis=1)
             near = d[[0, 1, 2], first]
+            # a triad marker is not where the PCA view expects it: occluded, or a ghost nearby
             c.triad_doubtful = self.triad_seen_mm is not None and near.max() > self.triad_seen_mm
             seen = near <= self.triad_seen_mm if c.triad_doubtful else None
             if (seen is not None and self.triad_estimate and seen.sum() == 2

@@ -292,6 +292,27 @@ def test_palmp_estimates_an_occluded_triad_marker_from_the_pca_view(labeler, use
     assert np.median(errors) < 6.0  # mm: where the PCA network puts the hidden marker
 
 
+def test_the_estimated_triad_alone_needs_no_triad_search(labeler, user4_frames, markerset,
+                                                         monkeypatch):
+    tri = list(markerset.triad_indices)
+    frame = user4_frames[0].copy()
+    frame[tri[1]] = np.nan
+    pts, _ = unlabeled_cloud(frame, 0, np.random.default_rng(6))
+    c = labeler._prepare(pts, "right", None)
+    labeler._views([c], "pca", [pca_frames(c.points[None])], "pca", keep_prediction=True)
+
+    def search(*_):
+        raise AssertionError("searched although the estimate was the one hypothesis kept")
+
+    monkeypatch.setattr(labeler, "_triad_indices", search)
+    assert labeler.triad_hypotheses == 1
+    hyps = labeler._triad_hypotheses(c, markerset.triad_indices)
+    assert c.triad_doubtful and len(hyps) == 1
+    monkeypatch.setattr(labeler, "triad_hypotheses", 2)  # wanting more, the search runs
+    with pytest.raises(AssertionError, match="searched"):
+        labeler._triad_hypotheses(c, markerset.triad_indices)
+
+
 def test_palmp_labels_again_without_the_points_a_first_pass_left_unlabeled(labeler,
                                                                            user4_frames):
     plain = Labeler.from_models(MODELS, ghost_pass=False)
