@@ -181,8 +181,12 @@ class Pipeline:
         if source_id in self._sources:
             self._sources[source_id].reset()
 
-    def process(self, raw: RawMarkerFrame, receive_ns: int) -> tuple[PoseFrame, FrameInfo]:
-        """The PoseFrame for one decoded MarkerFrame (bridge_publish_ns left 0 for the caller)."""
+    def process(self, raw: RawMarkerFrame, receive_ns: int,
+                behind: bool = False) -> tuple[PoseFrame, FrameInfo]:
+        """The PoseFrame for one decoded MarkerFrame (bridge_publish_ns left 0 for the caller);
+        behind: other frames wait behind this one, so its hands shed their CNN retries
+        (``TrackerConfig.max_cnn_calls_behind``).
+        """
         hands = self._sources.get(raw.source_id)
         if hands is None:
             if self._spare is not None:
@@ -202,6 +206,8 @@ class Pipeline:
         else:
             for ik in hands.iks.values():
                 ik.frame_time_s = raw.tracker_timestamp_ns * 1e-9
+            for tracker in hands.scene.trackers.values():
+                tracker.behind = behind
             errors = hands.scene.errors
             frames = hands.scene.update(pts, raw.tracker_timestamp_ns)
             info.labeling_errors = hands.scene.errors - errors

@@ -97,6 +97,8 @@ class Counters:
     """Hands published before the relabel of their rejected tracked labels (defer_confirmation)."""
     deferred_overturned: int = 0
     """Of those, the relabels that did not agree (the next frame carries theirs)."""
+    behind: int = 0
+    """Frames handled while others waited in the queue (their hands' CNN retries shed)."""
     malformed_reasons: dict[str, int] = field(default_factory=dict)
     states: dict[str, int] = field(default_factory=dict)
 
@@ -430,7 +432,10 @@ class BridgeService:
             self._count("dropped_points_non_finite", raw.dropped_non_finite)
         if not self._in_order(raw.source_id, raw.frame_number, raw.tracker_timestamp_ns):
             return
-        frame, info = self.pipeline.process(raw, t_recv)
+        behind = bool(self._queue)  # frames wait: shed the CNN retries to catch up
+        if behind:
+            self._count("behind")
+        frame, info = self.pipeline.process(raw, t_recv, behind)
         if info.unit_suspect:
             self._count("unit_suspect")
             self._warn.warning("unit", "frame %d of %s spans under %.0f mm: wrong unit?",

@@ -147,6 +147,9 @@ class TrackerConfig:
     User 4 capture2 98.21 -> 98.23 % (1 call: 92.7 % with ghosts, but the demo 99.08 % and
     capture2 97.82 % without). Tried and not kept: one more CNN call without the worst-fitting
     point (+0.8 points with lasting ghosts, but their p99 7.9 -> 12.6 ms).
+    max_cnn_calls_behind: the cap instead while the bridge is behind (``HandTracker.behind``:
+    other frames wait in its queue): the retry is shed so that the bridge catches up rather
+    than drop frames (max_cnn_calls: never shed).
     defer_confirmation: a tracked labeling (no new points for the CNN) that the check
     rejects is returned at once, marked ``deferred``, with the tracked state and the check's
     solve, and the relabel that confirms or corrects it runs in ``confirm()``: the service
@@ -194,6 +197,7 @@ class TrackerConfig:
     reacquire_ratio: float = 1.5
     drop_worst: int = 2
     max_cnn_calls: int = 2
+    max_cnn_calls_behind: int = 1
     defer_confirmation: bool = False
     ghost_model_mm: float = 25.0
     ghost_persist_mm: float = 20.0
@@ -226,7 +230,7 @@ class TrackerConfig:
             raise TrackerConfigError(
                 f"drop_worst must be an integer in [0, 4], got {self.drop_worst!r}")
         for name in ("min_tracked", "shape_min_frames", "shape_horizon", "ghost_recheck_frames",
-                     "min_points", "max_cnn_calls"):
+                     "min_points", "max_cnn_calls", "max_cnn_calls_behind"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise TrackerConfigError(f"{name} must be an integer >= 1, got {value!r}")
@@ -375,6 +379,9 @@ class HandTracker:
         self._snapshot: np.ndarray | None = None
         self._frames_since_snapshot = 0
         self._deferred: _Deferred | None = None  # a rejected tracked labeling to confirm
+        self.behind = False
+        """Whether other frames wait behind this one (the service's queue; the pipeline sets it
+        per frame): the CNN cap is then ``max_cnn_calls_behind``."""
 
     # -- state ------------------------------------------------------------------------------
     def reset(self) -> None:
@@ -516,7 +523,8 @@ class HandTracker:
             # a doubted anchor is not kept: the CNN would have to agree with it
             anchored = (self._anchored(np.where(doubted, -1, carried_try[0]))
                         if carried_try is not None else None)
-            cap = cfg.max_cnn_calls
+            cap = (min(cfg.max_cnn_calls_behind, cfg.max_cnn_calls) if self.behind
+                   else cfg.max_cnn_calls)
             if carried_try is None and cfg.scratch_method is not None:
                 res = self.label_fn(pts, method=cfg.scratch_method, side=self.side, known=None)
                 calls += 1

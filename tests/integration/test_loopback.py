@@ -253,19 +253,21 @@ def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, referenc
 
 
 def _recording_process(svc, hold_frame, release):
-    """Wrap svc.pipeline.process: record each frame's thread and how many ran at once, and
-    hold frame hold_frame until release is set (2 s at most).
+    """Wrap svc.pipeline.process: record each frame's thread, whether it was behind and how
+    many ran at once, and hold frame hold_frame until release is set (2 s at most).
     """
-    process, seen = svc.pipeline.process, {"threads": [], "running": 0, "most": 0}
+    process = svc.pipeline.process
+    seen = {"threads": [], "behind": [], "running": 0, "most": 0}
 
-    def recorded(raw, t_recv):
+    def recorded(raw, t_recv, behind=False):
         seen["running"] += 1
         seen["most"] = max(seen["most"], seen["running"])
         seen["threads"].append(threading.current_thread().name)
+        seen["behind"].append(behind)
         try:
             if raw.frame_number == hold_frame:
                 release.wait(2.0)
-            return process(raw, t_recv)
+            return process(raw, t_recv, behind)
         finally:
             seen["running"] -= 1
 
@@ -310,6 +312,9 @@ def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
     assert threads[13] != "bridge-worker"  # idle again: in the callback
     assert numbers == list(range(14)) and svc.counters.skipped == 0
     assert seen["most"] == 1  # one frame in work at a time
+    # frames 2-11 had others waiting behind them: those shed their CNN retries
+    assert seen["behind"] == [False, False] + [True] * 10 + [False, False]
+    assert svc.counters.behind == 10
 
 
 def test_close_waits_for_a_frame_in_work_in_the_callback(endpoint, reference_labeler,

@@ -220,6 +220,15 @@ def test_a_rejected_scratch_labeling_is_followed_by_palmp_and_multi_outside_the_
     assert res.state == "implausible" and res.cnn_calls == 3
 
 
+def test_a_hand_behind_sheds_the_multi_retry(truth_labeler, demo_frames):
+    tracker = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(max_cnn_calls=2),
+                          check=lambda m: (False, 1.0, None))
+    tracker.behind = True  # other frames wait: the cap is max_cnn_calls_behind (1)
+    _, (res,) = run(tracker, truth_labeler, demo_frames["right"][:1], np.random.default_rng(9))
+    assert [m for m, _, _ in truth_labeler.calls] == ["pca", "palmp"]  # no Multi
+    assert res.state == "implausible" and res.cnn_calls == 2
+
+
 def test_every_labeling_implausible_resets_the_track(truth_labeler, demo_frames):
     tracker = HandTracker(truth_labeler.label, "right", 19, check=lambda m: (False, 1.0, None))
     _, results = run(tracker, truth_labeler, demo_frames["right"][:2],
@@ -402,6 +411,7 @@ def test_a_point_left_out_of_the_cnn_is_not_remembered_as_a_ghost(truth_labeler,
 
 @pytest.mark.parametrize("kwargs", [
     {"gate_mm": 0.0}, {"min_tracked": 0}, {"shape_weight_mm2": -1.0}, {"max_cnn_calls": 0},
+    {"max_cnn_calls_behind": 0},
     {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5}, {"drop_worst": 5},
 ])
 def test_bad_config_is_rejected_with_the_value(kwargs):
