@@ -179,6 +179,159 @@ std::pair<Indices, Table> swap_search(const Table& w, const Table& mu, const Ind
   return {cols_out, d_out};
 }
 
+// HandTracker._carry's assignment when the gated matching has one obvious answer. The
+// tracked labels (finite rows of pos (M, 3) mm) are predicted at constant velocity vel (M, 3)
+// mm/s, dt s ahead (dt <= 0: where they were), and cost (K, N) holds their squared distances
+// (mm^2) to the points pts (N, 3). Each label may keep a point within the gate (cost <= gate2)
+// or stay unmatched at cost gate2. When every label's cheapest choice is strict and no two
+// labels choose the same point, taking it is the one optimal assignment, the one scipy's
+// linear_sum_assignment returns: matched (label row, point) pairs r, c. Otherwise (a tie, or
+// two labels after one point) unique is false, r and c empty, and the caller asks scipy.
+struct GatedMatch {
+  Indices rows;
+  Table cost;
+  Indices r, c;
+  bool unique;
+};
+
+GatedMatch gated_match(const Table& pos, const Table& vel, double dt, const Table& pts,
+                       double gate2) {
+  if (pos.ndim() != 2 || pos.shape(1) != 3 || vel.ndim() != 2 || vel.shape(0) != pos.shape(0) ||
+      vel.shape(1) != 3 || pts.ndim() != 2 || pts.shape(1) != 3)
+    throw std::invalid_argument("pos, vel (M, 3) and pts (N, 3) expected");
+  const auto P = pos.unchecked<2>();
+  const auto V = vel.unchecked<2>();
+  const auto X = pts.unchecked<2>();
+  const py::ssize_t m = P.shape(0), n = X.shape(0);
+  std::vector<std::int64_t> rows;
+  for (py::ssize_t i = 0; i < m; ++i)
+    if (std::isfinite(P(i, 0))) rows.push_back(i);
+  const py::ssize_t k = static_cast<py::ssize_t>(rows.size());
+  Table cost({k, n});
+  auto C = cost.mutable_unchecked<2>();
+  std::vector<std::int64_t> choice(k, -1);  // a point, -1 unmatched, -2 no obvious answer
+  std::vector<char> taken(n, 0);
+  bool unique = true;
+  for (py::ssize_t a = 0; a < k; ++a) {
+    double pred[3];
+    for (int j = 0; j < 3; ++j)
+      pred[j] = dt > 0.0 ? P(rows[a], j) + V(rows[a], j) * dt : P(rows[a], j);
+    double best = INFINITY, second = INFINITY;
+    std::int64_t at = -1;
+    for (py::ssize_t b = 0; b < n; ++b) {
+      double s = 0.0;  // scipy's sqeuclidean, term by term
+      for (int j = 0; j < 3; ++j) {
+        const double t = pred[j] - X(b, j);
+        s += t * t;
+      }
+      C(a, b) = s;
+      if (s < best) second = best, best = s, at = b;
+      else if (s < second) second = s;
+    }
+    if (best < gate2 && second > best) choice[a] = at;
+    else if (best > gate2) choice[a] = -1;
+    else unique = false;
+    if (unique && choice[a] >= 0) {
+      if (taken[choice[a]]) unique = false;
+      taken[choice[a]] = 1;
+    }
+  }
+  Indices rows_out(k);
+  std::copy(rows.begin(), rows.end(), rows_out.mutable_data());
+  std::vector<std::int64_t> r, c;
+  if (unique)
+    for (py::ssize_t a = 0; a < k; ++a)
+      if (choice[a] >= 0) r.push_back(a), c.push_back(choice[a]);
+  Indices r_out(static_cast<py::ssize_t>(r.size())), c_out(static_cast<py::ssize_t>(c.size()));
+  std::copy(r.begin(), r.end(), r_out.mutable_data());
+  std::copy(c.begin(), c.end(), c_out.mutable_data());
+  return {rows_out, cost, r_out, c_out, unique};
+}
+
+// HandTracker._carry's shape inputs: the weights and mean distances (M, M) of the matched
+// labels labs (K,), w_all[labs][:, labs] and mu_all[labs][:, labs], and the distances (K, K) mm
+// between their points pts[cols] (scipy's euclidean: the root of the sum of squares)
+py::tuple shape_tables(const Table& w_all, const Table& mu_all, const Indices& labs,
+                       const Table& pts, const Indices& cols) {
+  const py::ssize_t m = w_all.shape(0), k = labs.shape(0), n = pts.shape(0);
+  check_square(w_all.request(), m, "w_all");
+  check_square(mu_all.request(), m, "mu_all");
+  if (labs.ndim() != 1 || cols.ndim() != 1 || cols.shape(0) != k || pts.ndim() != 2 ||
+      pts.shape(1) != 3)
+    throw std::invalid_argument("labs (K,), cols (K,) and pts (N, 3) expected");
+  const auto W = w_all.unchecked<2>();
+  const auto MU = mu_all.unchecked<2>();
+  const auto L = labs.unchecked<1>();
+  const auto I = cols.unchecked<1>();
+  const auto X = pts.unchecked<2>();
+  for (py::ssize_t a = 0; a < k; ++a)
+    if (L(a) < 0 || L(a) >= m || I(a) < 0 || I(a) >= n)
+      throw std::invalid_argument("labs or cols out of range");
+  Table w({k, k}), mu({k, k}), d({k, k});
+  auto w_o = w.mutable_unchecked<2>();
+  auto mu_o = mu.mutable_unchecked<2>();
+  auto d_o = d.mutable_unchecked<2>();
+  for (py::ssize_t a = 0; a < k; ++a)
+    for (py::ssize_t b = 0; b < k; ++b) {
+      w_o(a, b) = W(L(a), L(b));
+      mu_o(a, b) = MU(L(a), L(b));
+      double s = 0.0;
+      for (int j = 0; j < 3; ++j) {
+        const double t = X(I(a), j) - X(I(b), j);
+        s += t * t;
+      }
+      d_o(a, b) = std::sqrt(s);
+    }
+  return py::make_tuple(w, mu, d);
+}
+
+// HandTracker._markers: (M, 3) mm, the points pts (N, 3) in label order (labels (N,), -1
+// unlabeled; a label given twice keeps the later point, as numpy's assignment does), NaN
+// where a label has none
+Table markers_of(const Indices& labels, const Table& pts, py::ssize_t m) {
+  if (labels.ndim() != 1 || pts.ndim() != 2 || pts.shape(1) != 3 ||
+      pts.shape(0) != labels.shape(0))
+    throw std::invalid_argument("labels (N,) and pts (N, 3) expected");
+  const auto L = labels.unchecked<1>();
+  const auto X = pts.unchecked<2>();
+  Table out({m, static_cast<py::ssize_t>(3)});
+  double* o = out.mutable_data();
+  std::fill(o, o + 3 * m, NAN);
+  for (py::ssize_t i = 0; i < L.shape(0); ++i) {
+    if (L(i) < 0) continue;
+    if (L(i) >= m) throw std::invalid_argument("a label beyond the marker set");
+    for (int j = 0; j < 3; ++j) o[3 * L(i) + j] = X(i, j);
+  }
+  return out;
+}
+
+// HandTracker._accept's motion update, given this frame's markers (M, 3) mm (NaN unseen) and
+// the carried pos, vel (M, 3): the new velocity (mm/s), from the labels seen in both frames
+// dt s apart (dt <= 0: those keep their velocity), 0 elsewhere; last_seen (M, 3) takes the
+// markers seen, in place
+Table accept_motion(const Table& markers, const Table& pos, const Table& vel,
+                    py::array_t<double, py::array::c_style> last_seen, double dt) {
+  const py::ssize_t m = markers.shape(0);
+  for (const py::buffer_info& b : {markers.request(), pos.request(), vel.request(),
+                                   last_seen.request()})
+    if (b.ndim != 2 || b.shape[0] != m || b.shape[1] != 3)
+      throw std::invalid_argument("markers, pos, vel and last_seen must be (M, 3)");
+  const auto K = markers.unchecked<2>();
+  const auto P = pos.unchecked<2>();
+  const auto V = vel.unchecked<2>();
+  auto S = last_seen.mutable_unchecked<2>();
+  Table out({m, static_cast<py::ssize_t>(3)});
+  auto O = out.mutable_unchecked<2>();
+  for (py::ssize_t i = 0; i < m; ++i) {
+    const bool seen = std::isfinite(K(i, 0)), both = seen && std::isfinite(P(i, 0));
+    for (int j = 0; j < 3; ++j) {
+      O(i, j) = !both ? 0.0 : dt > 0.0 ? (K(i, j) - P(i, j)) / dt : V(i, j);
+      if (seen) S(i, j) = K(i, j);
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_shape_kernel, m) {
@@ -189,4 +342,17 @@ PYBIND11_MODULE(_shape_kernel, m) {
   m.def("swap_search", &swap_search, py::arg("w"), py::arg("mu"), py::arg("cols"),
         py::arg("d"), py::arg("cost_rows"), py::arg("gate2"), py::arg("margin"),
         py::arg("weight"));
+  py::class_<GatedMatch>(m, "GatedMatch")
+      .def_readonly("rows", &GatedMatch::rows)
+      .def_readonly("cost", &GatedMatch::cost)
+      .def_readonly("r", &GatedMatch::r)
+      .def_readonly("c", &GatedMatch::c)
+      .def_readonly("unique", &GatedMatch::unique);
+  m.def("gated_match", &gated_match, py::arg("pos"), py::arg("vel"), py::arg("dt"),
+        py::arg("pts"), py::arg("gate2"));
+  m.def("shape_tables", &shape_tables, py::arg("w_all"), py::arg("mu_all"), py::arg("labs"),
+        py::arg("pts"), py::arg("cols"));
+  m.def("markers_of", &markers_of, py::arg("labels"), py::arg("pts"), py::arg("m"));
+  m.def("accept_motion", &accept_motion, py::arg("markers"), py::arg("pos"), py::arg("vel"),
+        py::arg("last_seen"), py::arg("dt"));
 }

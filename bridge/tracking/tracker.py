@@ -712,6 +712,8 @@ class HandTracker:
 
     def _markers(self, labels: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """(M, 3) mm: the labeled points in label order, NaN where a label has none."""
+        if self._compiled:
+            return _shape_kernel.markers_of(labels, pts, self.n_labels)
         out = _nan_rows(self.n_labels).copy()
         keep = labels >= 0
         out[labels[keep]] = pts[keep]
@@ -727,26 +729,21 @@ class HandTracker:
         bool; and the labels the shape test released, (N,) int, -1 elsewhere.
         """
         cfg = self.config
-        rows = self.tracked.nonzero()[0]
-        pred = self.predict(t_ns)[rows]
-        cost = _sq_dist(pred, pts)
         gate2 = cfg.gate_mm * cfg.gate_mm
-        gated = np.where(cost <= gate2, cost, _BIG)
-        # each label may also stay unmatched, at the cost of the gate: no chain of shifted
-        # labels to give every label a point (a marker hidden next to a ghost)
-        r, c = linear_sum_assignment(np.hstack([gated, _missing(len(rows), gate2)]))
-        keep = c < len(pts)
-        r, c = r[keep], c[keep]
+        rows, cost, r, c = self._gated_match(pts, t_ns, gate2)
         released = _unlabeled(len(pts))
         if len(r) >= 2:
             w_all, mu_all = self._shape_snapshot()
             labs = rows[r]
-            if len(labs) == self.n_labels:  # every label matched: labs is 0..M-1 in order
+            if self._compiled:
+                w, mu, d = _shape_kernel.shape_tables(w_all, mu_all, labs, pts, c)
+            elif len(labs) == self.n_labels:  # every label matched: labs is 0..M-1 in order
                 w, mu = w_all, mu_all
             else:
                 w, mu = w_all[labs][:, labs], mu_all[labs][:, labs]
             if np.count_nonzero(w):
-                d = _pairwise(pts[c])
+                if not self._compiled:
+                    d = _pairwise(pts[c])
                 if cfg.shape_weight_mm2 > 0:
                     if self._compiled:
                         c, d = _shape_kernel.swap_search(w, mu, c, d, cost[r], gate2,
@@ -769,6 +766,29 @@ class HandTracker:
                 near = _sq_dist(pts[free], self._ghosts).min(axis=1)
                 ghost[free[near <= cfg.ghost_gate_mm**2]] = True
         return carried, ghost, released
+
+    def _gated_match(self, pts: np.ndarray, t_ns: int, gate2: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The carried labels' rows (K,), the squared distances (K, N) mm^2 of their predictions
+        to the points, and the gated assignment: label rows r matched to points c. Each label
+        may also stay unmatched, at the cost of the gate: no chain of shifted labels to give
+        every label a point (a marker hidden next to a ghost). The compiled kernel answers
+        alone when every label's cheapest choice is strict and unshared (nearly every
+        tracking frame; the same answer as scipy's), else scipy solves it.
+        """
+        if self._compiled:
+            dt = 0.0 if self._t_ns is None else (t_ns - self._t_ns) * 1e-9
+            m = _shape_kernel.gated_match(self._pos, self._vel, dt, pts, gate2)
+            rows, cost = m.rows, m.cost
+            if m.unique:
+                return rows, cost, m.r, m.c
+        else:
+            rows = self.tracked.nonzero()[0]
+            cost = _sq_dist(self.predict(t_ns)[rows], pts)
+        gated = np.where(cost <= gate2, cost, _BIG)
+        r, c = linear_sum_assignment(np.hstack([gated, _missing(len(rows), gate2)]))
+        keep = c < len(pts)
+        return rows, cost, r[keep], c[keep]
 
     def _swap_search(
         self, w: np.ndarray, mu: np.ndarray, cols: np.ndarray, d: np.ndarray,
@@ -853,15 +873,20 @@ class HandTracker:
         points this frame's CNN calls saw (None: all); those it left unlabeled are ghosts.
         """
         markers = self._markers(labels, pts)
-        seen = np.isfinite(markers[:, 0])
-        both = seen & self.tracked
-        if self._t_ns is not None and t_ns > self._t_ns:
-            dt = (t_ns - self._t_ns) * 1e-9
-            self._vel = np.where(both[:, None], (markers - self._pos) / dt, 0.0)
-        else:  # no time passed: the carried labels keep their velocity
-            self._vel = np.where(both[:, None], self._vel, 0.0)
+        moved = self._t_ns is not None and t_ns > self._t_ns
+        dt = (t_ns - self._t_ns) * 1e-9 if moved else 0.0
+        if self._compiled:
+            self._vel = _shape_kernel.accept_motion(markers, self._pos, self._vel,
+                                                    self._last_seen, dt)
+        else:
+            seen = np.isfinite(markers[:, 0])
+            both = seen & self.tracked
+            if moved:
+                self._vel = np.where(both[:, None], (markers - self._pos) / dt, 0.0)
+            else:  # no time passed: the carried labels keep their velocity
+                self._vel = np.where(both[:, None], self._vel, 0.0)
+            np.copyto(self._last_seen, markers, where=seen[:, None])
         self._pos = markers
-        np.copyto(self._last_seen, markers, where=seen[:, None])
         self._t_ns = t_ns
         self._shape.update(markers)
         self._frames_since_snapshot += 1

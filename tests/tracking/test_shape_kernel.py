@@ -8,6 +8,7 @@ import os
 
 import numpy as np
 import pytest
+from scipy.optimize import linear_sum_assignment
 
 from bridge.errors import TrackerConfigError
 from bridge.tracking import tracker
@@ -90,6 +91,106 @@ def test_swap_search_is_the_pythons(demo_frames):
         np.testing.assert_array_equal(got_d, want_d)
         swapped += want_cols.tolist() != cols.tolist()
     assert swapped >= 6  # the search did swap, not only stop at once
+
+
+def _python_tracker() -> HandTracker:
+    return HandTracker(lambda *a, **k: None, "right", 19, TrackerConfig(backend="python"))
+
+
+def _moving(demo_frames, frame: int, hidden: list[int]) -> HandTracker:
+    """A Python tracker that carried frames frame-1 and frame (labels hidden: unseen)."""
+    t = _python_tracker()
+    for k in (frame - 1, frame):
+        markers = demo_frames["right"][k].copy()
+        markers[hidden] = np.nan
+        seen = np.flatnonzero(np.isfinite(markers[:, 0]))
+        t._accept(markers[seen], k * 8_333_333, seen, "tracked", "tracking", 0, 0, None)
+    return t
+
+
+@needs_kernel
+def test_gated_match_is_scipys_where_it_answers(demo_frames):
+    gate2 = TrackerConfig().gate_mm ** 2
+    answered = 0
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        t = _moving(demo_frames, 40 + seed, list(rng.choice(19, seed % 4, replace=False)))
+        now = (41 + seed) * 8_333_333
+        pts = demo_frames["right"][41 + seed][rng.permutation(19)[: 19 - seed % 3]]
+        if seed % 5 == 0:  # a ghost next to a marker
+            pts = np.vstack([pts, pts[0] + rng.normal(0.0, 3.0, 3)])
+        rows = t.tracked.nonzero()[0]
+        want_cost = tracker._sq_dist(t.predict(now)[rows], pts)
+        gated = np.where(want_cost <= gate2, want_cost, tracker._BIG)
+        want_r, want_c = linear_sum_assignment(np.hstack([gated, tracker._missing(len(rows),
+                                                                                  gate2)]))
+        keep = want_c < len(pts)
+        got = kernel.gated_match(t._pos, t._vel, (now - t._t_ns) * 1e-9, pts, gate2)
+        np.testing.assert_array_equal(got.rows, rows)
+        np.testing.assert_array_equal(got.cost, want_cost)
+        if got.unique:
+            answered += 1
+            np.testing.assert_array_equal(got.r, want_r[keep])
+            np.testing.assert_array_equal(got.c, want_c[keep])
+    # the kernel answered for the clean frames, scipy where points were missing or a ghost
+    # sat next to a marker (in the demo replay the kernel answers 96 % of the hands' frames)
+    assert 5 <= answered < 20
+
+
+@needs_kernel
+def test_gated_match_leaves_ties_and_shared_points_to_scipy():
+    pos = np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [np.nan, np.nan, np.nan]])
+    vel = np.zeros((3, 3))
+    shared = kernel.gated_match(pos, vel, 0.01, np.array([[5.0, 1.0, 0.0]]), 400.0)
+    assert not shared.unique and shared.r.size == shared.c.size == 0
+    np.testing.assert_array_equal(shared.rows, [0, 1])
+    tie = kernel.gated_match(pos[:1], vel[:1], 0.01, np.array([[1.0, 0, 0], [-1.0, 0, 0]]),
+                             400.0)
+    assert not tie.unique
+    moved = kernel.gated_match(pos[:2], np.array([[100.0, 0, 0], [0, 0, 0]]), 0.1,
+                               np.array([[10.5, 0, 0], [30.0, 0, 0]]), 16.0)
+    # label 0 predicted at x = 10 shares nothing: label 1's cheapest is the same point
+    assert not moved.unique
+    far = kernel.gated_match(pos[:1], vel[:1], 0.0, np.array([[30.0, 0, 0]]), 400.0)
+    assert far.unique and far.r.size == 0  # beyond the gate: unmatched
+    with pytest.raises(ValueError, match=r"\(M, 3\)"):
+        kernel.gated_match(pos[:, :2], vel, 0.0, pos, 1.0)
+
+
+@needs_kernel
+def test_shape_tables_markers_and_motion_are_the_pythons(demo_frames):
+    rng = np.random.default_rng(5)
+    stats = tracker._ShapeStats(19, 60)
+    for f in demo_frames["right"][:60]:
+        stats.update(f)
+    w_all, mu_all = stats.weights(5, (2.0, 6.0)), stats.mean
+    pts = demo_frames["right"][70][rng.permutation(19)]
+    labs = np.sort(rng.choice(19, 14, replace=False))
+    cols = rng.choice(19, 14, replace=False)
+    w, mu, d = kernel.shape_tables(w_all, mu_all, labs, pts, cols)
+    np.testing.assert_array_equal(w, w_all[labs][:, labs])
+    np.testing.assert_array_equal(mu, mu_all[labs][:, labs])
+    np.testing.assert_array_equal(d, tracker._pairwise(pts[cols]))
+    with pytest.raises(ValueError, match="out of range"):
+        kernel.shape_tables(w_all, mu_all, labs, pts, cols + 19)
+
+    py = _moving(demo_frames, 80, [3, 7])
+    labels = rng.permutation(np.r_[np.arange(17), -1, 5])  # one point unlabeled, 5 twice
+    np.testing.assert_array_equal(kernel.markers_of(labels, pts, 19), py._markers(labels, pts))
+    with pytest.raises(ValueError, match="beyond the marker set"):
+        kernel.markers_of(labels + 3, pts, 19)
+
+    compiled = _moving(demo_frames, 80, [3, 7])
+    compiled._compiled = True
+    for k, hide in ((81, [2]), (81, [2]), (84, [])):  # the second: no time passed
+        markers = demo_frames["right"][k].copy()
+        markers[hide] = np.nan
+        seen = np.flatnonzero(np.isfinite(markers[:, 0]))
+        for t in (py, compiled):
+            t._accept(markers[seen], k * 8_333_333, seen, "tracked", "tracking", 0, 0, None)
+        for name in ("_pos", "_vel", "_last_seen"):
+            np.testing.assert_array_equal(getattr(compiled, name), getattr(py, name),
+                                          err_msg=name)
 
 
 @needs_kernel
