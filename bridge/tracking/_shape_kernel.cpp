@@ -8,6 +8,7 @@
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
 
 #include <algorithm>
 #include <cmath>
@@ -332,6 +333,51 @@ Table accept_motion(const Table& markers, const Table& pos, const Table& vel,
   return out;
 }
 
+// hands._nearest: for each point (N, 3) mm, the anchor set (a list of (K_h, 3) mm tables; rows
+// with a non-finite coordinate left out) holding its nearest anchor, -1 if none, and that
+// distance (inf if none; a later set wins only when strictly nearer); for each set, its finite
+// anchors' distances to the nearest point (inf without points)
+py::tuple nearest_sets(const Table& points, const std::vector<Table>& anchors) {
+  if (points.ndim() != 2 || points.shape(1) != 3)
+    throw std::invalid_argument("points must be (N, 3)");
+  const auto X = points.unchecked<2>();
+  const py::ssize_t n = X.shape(0);
+  Indices which(n);
+  Table best(n);
+  auto W = which.mutable_unchecked<1>();
+  auto B = best.mutable_unchecked<1>();
+  for (py::ssize_t i = 0; i < n; ++i) W(i) = -1, B(i) = INFINITY;
+  py::list to_points;
+  for (std::size_t h = 0; h < anchors.size(); ++h) {
+    const Table& a = anchors[h];
+    if (a.ndim() != 2 || a.shape(1) != 3) throw std::invalid_argument("anchors must be (K, 3)");
+    const auto A = a.unchecked<2>();
+    std::vector<py::ssize_t> rows;
+    for (py::ssize_t r = 0; r < A.shape(0); ++r)
+      if (std::isfinite(A(r, 0)) && std::isfinite(A(r, 1)) && std::isfinite(A(r, 2)))
+        rows.push_back(r);
+    Table to(static_cast<py::ssize_t>(rows.size()));
+    auto T = to.mutable_unchecked<1>();
+    for (std::size_t r = 0; r < rows.size(); ++r) T(r) = INFINITY;
+    for (py::ssize_t i = 0; i < n && !rows.empty(); ++i) {
+      double d_min = INFINITY;
+      for (std::size_t r = 0; r < rows.size(); ++r) {
+        double s = 0.0;
+        for (int j = 0; j < 3; ++j) {
+          const double t = X(i, j) - A(rows[r], j);
+          s += t * t;
+        }
+        const double d = std::sqrt(s);
+        d_min = std::min(d_min, d);
+        T(r) = std::min(T(r), d);
+      }
+      if (d_min < B(i)) B(i) = d_min, W(i) = static_cast<std::int64_t>(h);
+    }
+    to_points.append(to);
+  }
+  return py::make_tuple(which, best, to_points);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_shape_kernel, m) {
@@ -352,6 +398,7 @@ PYBIND11_MODULE(_shape_kernel, m) {
         py::arg("pts"), py::arg("gate2"));
   m.def("shape_tables", &shape_tables, py::arg("w_all"), py::arg("mu_all"), py::arg("labs"),
         py::arg("pts"), py::arg("cols"));
+  m.def("nearest_sets", &nearest_sets, py::arg("points"), py::arg("anchors"));
   m.def("markers_of", &markers_of, py::arg("labels"), py::arg("pts"), py::arg("m"));
   m.def("accept_motion", &accept_motion, py::arg("markers"), py::arg("pos"), py::arg("vel"),
         py::arg("last_seen"), py::arg("dt"));

@@ -33,6 +33,11 @@ from scipy.spatial.distance import cdist
 
 from ..errors import TrackerConfigError
 
+try:
+    from . import _shape_kernel
+except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
+    _shape_kernel = None
+
 SIDES = ("left", "right")
 
 
@@ -139,12 +144,17 @@ def side_from_triad(
 
 def _nearest(points: np.ndarray, anchors: list[np.ndarray]
              ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
-    """For each point: index of the anchor set with the nearest anchor, and that distance;
-    for each anchor set, each anchor's distance to the nearest point (mm).
+    """For each point: index of the anchor set with the nearest anchor (-1: none), and that
+    distance; for each anchor set, each finite anchor's distance to the nearest point (mm).
+    Anchor rows with a non-finite coordinate are left out.
 
-    One distance table for all the sets (a single cdist: its per-call checks cost more than
-    the distances at this size).
+    Compiled (``_shape_kernel.nearest_sets``, the same numbers) when built; else one distance
+    table for all the sets (a single cdist: its per-call checks cost more than the distances
+    at this size).
     """
+    if _shape_kernel is not None:
+        return _shape_kernel.nearest_sets(points, anchors)
+    anchors = [a[np.isfinite(a).all(axis=1)] for a in anchors]
     best = np.full(len(points), np.inf)
     which = np.full(len(points), -1, dtype=np.int64)
     ends = np.cumsum([len(a) for a in anchors])
@@ -235,8 +245,8 @@ class HandSplitter:
         found are absent (that hand is lost this frame).
         """
         cfg = self.config
-        anchors = {s: a[np.isfinite(a).all(axis=1)] for s, a in (anchors or {}).items()}
-        tracked = [s for s in cfg.sides if s in anchors and len(anchors[s])]
+        anchors = anchors or {}
+        tracked = [s for s in cfg.sides if s in anchors]
         out: dict[str, HandCluster] = {}
         owner = np.full(len(points), -1, dtype=np.int64)
         if tracked:
@@ -244,6 +254,8 @@ class HandSplitter:
             near = dist <= cfg.track_gate_mm
             owner[near] = which[near]
             for h, side in enumerate(tracked):
+                if not len(to_points[h]):  # no finite anchor: not tracked
+                    continue
                 mine = (owner == h).nonzero()[0]
                 jumped = (2 * np.count_nonzero(to_points[h] > cfg.jump_mm) > len(to_points[h])
                           and 2 * np.count_nonzero(dist[mine] > cfg.jump_mm) > len(mine))

@@ -11,7 +11,7 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 from bridge.errors import TrackerConfigError
-from bridge.tracking import tracker
+from bridge.tracking import hands, tracker
 from bridge.tracking.tracker import HandTracker, TrackerConfig
 
 kernel = tracker._shape_kernel
@@ -191,6 +191,30 @@ def test_shape_tables_markers_and_motion_are_the_pythons(demo_frames):
         for name in ("_pos", "_vel", "_last_seen"):
             np.testing.assert_array_equal(getattr(compiled, name), getattr(py, name),
                                           err_msg=name)
+
+
+@needs_kernel
+def test_nearest_sets_is_the_pythons(demo_frames, monkeypatch):
+    rng = np.random.default_rng(9)
+    left, right = demo_frames["left"][10].copy(), demo_frames["right"][10].copy()
+    right[[2, 5]] = np.nan  # not carried, never seen: left out
+    right[7, 1] = np.inf
+    cloud = np.vstack([left, right[np.isfinite(right).all(axis=1)]])
+    cloud = cloud[rng.permutation(len(cloud))]
+    cases = [(cloud, [left, right]), (cloud, [right, left]), (cloud[:3], [right]),
+             (cloud, [np.full((19, 3), np.nan), right]), (cloud[:0], [left, right]),
+             (cloud, []), (cloud, [left[:0]])]
+    compiled = [hands._nearest(p, a) for p, a in cases]
+    monkeypatch.setattr(hands, "_shape_kernel", None)
+    python = [hands._nearest(p, a) for p, a in cases]
+    for (w_c, d_c, t_c), (w_p, d_p, t_p) in zip(compiled, python, strict=True):
+        np.testing.assert_array_equal(w_c, w_p)
+        np.testing.assert_array_equal(d_c, d_p)
+        assert len(t_c) == len(t_p)
+        for a, b in zip(t_c, t_p, strict=True):
+            np.testing.assert_array_equal(a, b)
+    which, _, to_points = compiled[0]
+    assert set(which.tolist()) == {0, 1} and [len(t) for t in to_points] == [19, 16]
 
 
 @needs_kernel
