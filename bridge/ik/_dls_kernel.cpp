@@ -205,6 +205,32 @@ class DlsKernel {
     }
   }
 
+  // iterate, then everything IKSolver.solve keeps of it, in one call: the final q; each
+  // marker's error (M,) mm, 0 where not visible, and their RMS over the K visible (mm); whether
+  // q is finite; the iterations; the wrist position (3,) m and unit quaternion (4,) xyzw; the
+  // joint angles (nv - 6,) rad; and outputs(mirror). mirror: a left hand, the wrist mirrored
+  // too (x -> -x; quaternion (x, -y, -z, w)).
+  py::tuple solve(const VectorXd& q0, const RowMatrixXd& obs, const std::vector<int>& visible,
+                  const MatrixXd& normal, const MatrixXd& tie_ata, double tolerance, double w_af,
+                  int max_it, bool mirror) {
+    auto [q, e, it] = iterate(q0, obs, visible, normal, tie_ata, tolerance, w_af, max_it);
+    VectorXd err = VectorXd::Zero(static_cast<Index>(marker_frames_.size()));
+    for (size_t r = 0; r < visible.size(); ++r)
+      err[visible[r]] = std::sqrt(e.row(static_cast<Index>(r)).squaredNorm()) * 1e3;
+    const double rms = std::sqrt(err.squaredNorm() / static_cast<double>(visible.size()));
+    Eigen::Vector3d wrist_p = q.head<3>();
+    Eigen::Vector4d wrist_q = q.segment<4>(3) / std::sqrt(q.segment<4>(3).squaredNorm());
+    if (mirror) {
+      wrist_p[0] *= -1.0;
+      wrist_q[1] *= -1.0;
+      wrist_q[2] *= -1.0;
+    }
+    VectorXd angles = q.tail(model_.nv - 6);
+    auto [pos, quat, markers] = outputs(mirror);
+    return py::make_tuple(q, err, rms, q.allFinite(), it, wrist_p, wrist_q, angles, pos, quat,
+                          markers);
+  }
+
   // Forward kinematics of q into the kernel's placements (not needed right after iterate).
   void forward(const VectorXd& q) {
     if (q.size() != model_.nq) throw std::invalid_argument("q must have nq entries");
@@ -322,6 +348,9 @@ PYBIND11_MODULE(_dls_kernel, m) {
       .def("iterate", &DlsKernel::iterate, py::arg("q"), py::arg("obs"), py::arg("visible"),
            py::arg("normal"), py::arg("tie_ata"), py::arg("tolerance"), py::arg("w_af"),
            py::arg("max_it"))
+      .def("solve", &DlsKernel::solve, py::arg("q"), py::arg("obs"), py::arg("visible"),
+           py::arg("normal"), py::arg("tie_ata"), py::arg("tolerance"), py::arg("w_af"),
+           py::arg("max_it"), py::arg("mirror"))
       .def("forward", &DlsKernel::forward, py::arg("q"))
       .def("positions", &DlsKernel::positions, py::arg("frames"))
       .def("orientations", &DlsKernel::orientations, py::arg("frames"))

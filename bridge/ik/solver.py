@@ -328,6 +328,8 @@ class IKSolver:
         else:
             q = self._q.copy()
             max_it = self.config.max_iterations_warm
+        if self._kernel is not None:
+            return self._compiled_solve(q, x[vis], vis, plan, max_it, commit)
         q, e, it = self._iterate(q, x[vis], plan, max_it)
         err = np.zeros(self._n_markers)
         err[vis] = np.sqrt((e * e).sum(axis=1)) * 1e3
@@ -337,6 +339,26 @@ class IKSolver:
                 self._q = None
             return self._fail(vis, f"diverged: residual {rms:.1f} mm after {it} iterations")
         res = self._pose(q, rms, err, vis, it, True, "", fresh=True)
+        if commit:
+            self._q, self._fallback = q, res
+        return res
+
+    def _compiled_solve(self, q: np.ndarray, obs: np.ndarray, vis: np.ndarray, plan: _Plan,
+                        max_it: int, commit: bool) -> IKResult:
+        """The rest of ``solve`` in the kernel: the iteration, errors and outputs in one call
+        (the Python path's numbers to about 1e-12; some 25 us less a hand on the EPYC VM).
+        """
+        cfg = self.config
+        q, err, rms, finite, it, wrist_p, wrist_q, angles, pos, quat, model_mm = (
+            self._kernel.solve(q, obs, plan.visible, plan.normal, plan.tie_ata, cfg.tolerance_m,
+                               cfg.abduction_flexion_m_per_rad, max_it, self._mirror))
+        if not (rms <= cfg.diverged_mm and finite):
+            if commit:
+                self._q = None
+            return self._fail(vis, f"diverged: residual {rms:.1f} mm after {it} iterations")
+        tie = (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
+        res = IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, True, "", tie,
+                       model_mm)
         if commit:
             self._q, self._fallback = q, res
         return res
