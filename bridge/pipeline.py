@@ -227,6 +227,11 @@ class Pipeline:
         )
         return frame, info
 
+    @property
+    def deferring(self) -> bool:
+        """Whether relabels wait for ``confirm`` (the last frame deferred some)."""
+        return bool(self._deferred)
+
     def confirm(self) -> FrameInfo:
         """The relabels the last frame deferred (``TrackerConfig.defer_confirmation``), run
         after its poses went out and before the next frame (``process`` runs them first if

@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import signal
 import threading
 import time
@@ -451,6 +452,10 @@ class BridgeService:
             pub.put(payload)
             t_done = time.time_ns()
         finally:  # deferred relabels run after the poses went out (or failed to)
+            if self.pipeline.deferring:
+                # Zenoh's sending thread shares this CPU (the bench pins the bridge to one):
+                # let it send before the relabel's milliseconds, not after them
+                os.sched_yield()
             later = self.pipeline.confirm()
             with self._lock:
                 c = self.counters
