@@ -451,9 +451,10 @@ class PoseFrame:
                 raise InvalidPose(f"hands must be HandPoseOut, got {type(h).__name__}")
 
 
-def _hand_message(h: HandPoseOut) -> pose_pb2.HandPose:
+def _add_hand(frame: pose_pb2.HandPoseFrame, h: HandPoseOut) -> None:
+    """Append h to frame.hands, built in place (a HandPose built apart is copied in)."""
     markers = np.where(h.marker_valid[:, None], h.marker_positions_m, 0.0)
-    msg = pose_pb2.HandPose(
+    msg = frame.hands.add(
         side=SIDES[h.side],
         state=STATES[h.state],
         labeling_method=METHODS[h.labeling_method],
@@ -468,12 +469,11 @@ def _hand_message(h: HandPoseOut) -> pose_pb2.HandPose:
     if h.wrist_position_m.size:
         msg.wrist.position_m.extend(h.wrist_position_m.tolist())
         msg.wrist.orientation_xyzw.extend(h.wrist_orientation_xyzw.tolist())
-    return msg
 
 
 def encode_pose_frame(frame: PoseFrame) -> bytes:
     """Serialize a PoseFrame to HandPoseFrame bytes (float32 on the wire)."""
-    return pose_pb2.HandPoseFrame(
+    msg = pose_pb2.HandPoseFrame(
         schema_version=SCHEMA_VERSION,
         source_id=frame.source_id,
         frame_number=frame.frame_number,
@@ -481,8 +481,10 @@ def encode_pose_frame(frame: PoseFrame) -> bytes:
         sent_timestamp_ns=frame.sent_timestamp_ns,
         bridge_receive_ns=frame.bridge_receive_ns,
         bridge_publish_ns=frame.bridge_publish_ns,
-        hands=[_hand_message(h) for h in frame.hands],
-    ).SerializeToString()
+    )
+    for h in frame.hands:
+        _add_hand(msg, h)
+    return msg.SerializeToString()
 
 
 def _hand_from_message(m: pose_pb2.HandPose) -> HandPoseOut:
