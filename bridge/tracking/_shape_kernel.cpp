@@ -84,54 +84,20 @@ void shape_update(py::array_t<double, py::array::c_style> count,
   }
 }
 
-// _shape_z2: (K,) mean squared z-score of each label's distances d to the others
-py::array_t<double> shape_z2(const Table& w, const Table& mu, const Table& d) {
-  const py::ssize_t k = w.shape(0);
-  check_square(w.request(), k, "w");
-  check_square(mu.request(), k, "mu");
-  check_square(d.request(), k, "d");
-  const auto W = w.unchecked<2>();
-  const auto M = mu.unchecked<2>();
-  const auto D = d.unchecked<2>();
-  py::array_t<double> out(k);
-  auto o = out.mutable_unchecked<1>();
-  std::vector<double> row(k);
-  for (py::ssize_t i = 0; i < k; ++i) {
-    std::int64_t weighted = 0;
-    for (py::ssize_t j = 0; j < k; ++j) {
-      const double t = D(i, j) - M(i, j);
-      row[j] = W(i, j) * (t * t);
-      weighted += W(i, j) > 0.0;
-    }
-    o(i) = row_sum(row) / static_cast<double>(std::max<std::int64_t>(weighted, 1));
-  }
-  return out;
-}
+// The search steps on row-major tables: w, mu (K, K) the labels' shape weights (1/mm^2) and
+// mean distances (mm), d (K, K) the distances between their points (mm), cost (K, N) each
+// label's squared distance (mm^2) from its prediction to every point, cols (K,) the point of
+// each label.
 
-// HandTracker._swap_search: up to three greedy improving swaps of two labels' points;
-// returns the new cols (K,) and d (K, K)
-std::pair<Indices, Table> swap_search(const Table& w, const Table& mu, const Indices& cols_in,
-                                      const Table& d_in, const Table& cost_rows, double gate2,
-                                      double margin, double weight) {
-  const py::ssize_t k = w.shape(0);
-  check_square(w.request(), k, "w");
-  check_square(mu.request(), k, "mu");
-  check_square(d_in.request(), k, "d");
-  if (cols_in.ndim() != 1 || cols_in.shape(0) != k || cost_rows.ndim() != 2 ||
-      cost_rows.shape(0) != k)
-    throw std::invalid_argument("cols (K,) and cost_rows (K, N) must match the labels");
-  const auto W = w.unchecked<2>();
-  const auto MU = mu.unchecked<2>();
-  const auto C = cost_rows.unchecked<2>();
-  const py::ssize_t n_points = cost_rows.shape(1);
-  std::vector<std::int64_t> cols(cols_in.data(), cols_in.data() + k);
-  for (auto c : cols)
-    if (c < 0 || c >= n_points) throw std::invalid_argument("cols outside cost_rows");
-  std::vector<double> d(d_in.data(), d_in.data() + k * k);
+// HandTracker._swap_search: up to three greedy improving swaps of two labels' points
+void swap_steps(const double* W, const double* MU, std::vector<std::int64_t>& cols,
+                std::vector<double>& d, const double* C, py::ssize_t n, double gate2,
+                double margin, double weight) {
+  const py::ssize_t k = static_cast<py::ssize_t>(cols.size());
   std::vector<double> pc(k * k), err(k * k), row_err(k), row(k);
   for (int pass = 0; pass < 3; ++pass) {
     for (py::ssize_t a = 0; a < k; ++a)
-      for (py::ssize_t b = 0; b < k; ++b) pc[a * k + b] = C(a, cols[b]);
+      for (py::ssize_t b = 0; b < k; ++b) pc[a * k + b] = C[a * n + cols[b]];
     // candidates in np.nonzero's order (row-major over the upper triangle)
     std::vector<std::pair<py::ssize_t, py::ssize_t>> cand;
     for (py::ssize_t a = 0; a < k; ++a)
@@ -143,8 +109,8 @@ std::pair<Indices, Table> swap_search(const Table& w, const Table& mu, const Ind
     if (cand.empty()) break;
     for (py::ssize_t a = 0; a < k; ++a) {
       for (py::ssize_t b = 0; b < k; ++b) {
-        const double t = d[a * k + b] - MU(a, b);
-        err[a * k + b] = W(a, b) * (t * t);
+        const double t = d[a * k + b] - MU[a * k + b];
+        err[a * k + b] = W[a * k + b] * (t * t);
       }
       row.assign(err.begin() + a * k, err.begin() + (a + 1) * k);
       row_err[a] = row_sum(row);
@@ -152,10 +118,10 @@ std::pair<Indices, Table> swap_search(const Table& w, const Table& mu, const Ind
     // label i moved to j's point: sum_m w[i, m] (d[j, m] - mu[i, m])^2, less the i-j term
     auto moved = [&](py::ssize_t i, py::ssize_t j) {
       for (py::ssize_t m = 0; m < k; ++m) {
-        const double t = d[j * k + m] - MU(i, m);
-        row[m] = W(i, m) * (t * t);
+        const double t = d[j * k + m] - MU[i * k + m];
+        row[m] = W[i * k + m] * (t * t);
       }
-      return row_sum(row) - W(i, j) * (MU(i, j) * MU(i, j));
+      return row_sum(row) - W[i * k + j] * (MU[i * k + j] * MU[i * k + j]);
     };
     std::size_t best = 0;
     double best_total = 0.0;
@@ -173,11 +139,187 @@ std::pair<Indices, Table> swap_search(const Table& w, const Table& mu, const Ind
     for (py::ssize_t m = 0; m < k; ++m) std::swap(d[i * k + m], d[j * k + m]);
     for (py::ssize_t m = 0; m < k; ++m) std::swap(d[m * k + i], d[m * k + j]);
   }
+}
+
+// HandTracker._unmatched_search: up to two moves of a label to an unmatched point (pts (N, 3)
+// mm) where the prediction and the weighted shape say it fits better
+void unmatched_steps(const double* W, const double* MU, std::vector<std::int64_t>& cols,
+                     std::vector<double>& d, const double* C, const double* X, py::ssize_t n,
+                     double gate2, double margin, double weight) {
+  const py::ssize_t k = static_cast<py::ssize_t>(cols.size());
+  std::vector<double> row(k);
+  for (int pass = 0; pass < 2; ++pass) {
+    std::vector<char> matched(n, 0);
+    for (auto c : cols) matched[c] = 1;
+    std::vector<py::ssize_t> free;
+    for (py::ssize_t p = 0; p < n; ++p)
+      if (!matched[p]) free.push_back(p);
+    // candidates (label a, free point u) in np.nonzero's order (row-major)
+    std::vector<std::pair<py::ssize_t, py::ssize_t>> cand;
+    for (py::ssize_t a = 0; a < k; ++a)
+      for (py::ssize_t u = 0; u < static_cast<py::ssize_t>(free.size()); ++u) {
+        const double pc = C[a * n + free[u]];
+        if (pc - C[a * n + cols[a]] < margin && pc <= gate2) cand.emplace_back(a, u);
+      }
+    if (cand.empty()) break;
+    auto dist = [&](py::ssize_t p, py::ssize_t q) {  // scipy's euclidean
+      double s = 0.0;
+      for (int j = 0; j < 3; ++j) {
+        const double t = X[3 * p + j] - X[3 * q + j];
+        s += t * t;
+      }
+      return std::sqrt(s);
+    };
+    std::size_t best = 0;
+    double best_total = 0.0;
+    for (std::size_t c = 0; c < cand.size(); ++c) {
+      const auto [a, u] = cand[c];
+      for (py::ssize_t m = 0; m < k; ++m) {
+        const double t = d[a * k + m] - MU[a * k + m];
+        row[m] = W[a * k + m] * (t * t);
+      }
+      const double row_err = row_sum(row);
+      for (py::ssize_t m = 0; m < k; ++m) {
+        const double t = dist(free[u], cols[m]) - MU[a * k + m];
+        row[m] = W[a * k + m] * (t * t);
+      }
+      const double moved = row_sum(row);
+      const double d_pred = C[a * n + free[u]] - C[a * n + cols[a]];
+      const double total = d_pred + weight * (moved - row_err);
+      if (c == 0 || total < best_total) best = c, best_total = total;
+    }
+    if (!(best_total < 0.0)) break;
+    const auto [a, u] = cand[best];
+    std::vector<double> du(k);
+    for (py::ssize_t m = 0; m < k; ++m) du[m] = dist(free[u], cols[m]);
+    cols[a] = free[u];
+    for (py::ssize_t m = 0; m < k; ++m) d[a * k + m] = d[m * k + a] = du[m];
+    d[a * k + a] = 0.0;
+  }
+}
+
+// _shape_z2 on row-major tables: label i's mean squared z-score of its distances
+double z2_of(const double* W, const double* MU, const std::vector<double>& d, py::ssize_t k,
+             py::ssize_t i, std::vector<double>& row) {
+  std::int64_t weighted = 0;
+  for (py::ssize_t j = 0; j < k; ++j) {
+    const double t = d[i * k + j] - MU[i * k + j];
+    row[j] = W[i * k + j] * (t * t);
+    weighted += W[i * k + j] > 0.0;
+  }
+  return row_sum(row) / static_cast<double>(std::max<std::int64_t>(weighted, 1));
+}
+
+// _shape_z2: (K,) mean squared z-score of each label's distances d to the others
+py::array_t<double> shape_z2(const Table& w, const Table& mu, const Table& d) {
+  const py::ssize_t k = w.shape(0);
+  check_square(w.request(), k, "w");
+  check_square(mu.request(), k, "mu");
+  check_square(d.request(), k, "d");
+  const std::vector<double> dd(d.data(), d.data() + k * k);
+  py::array_t<double> out(k);
+  auto o = out.mutable_unchecked<1>();
+  std::vector<double> row(k);
+  for (py::ssize_t i = 0; i < k; ++i) o(i) = z2_of(w.data(), mu.data(), dd, k, i, row);
+  return out;
+}
+
+// HandTracker._swap_search (the wrapper the tests compare with the Python): returns the new
+// cols (K,) and d (K, K)
+std::pair<Indices, Table> swap_search(const Table& w, const Table& mu, const Indices& cols_in,
+                                      const Table& d_in, const Table& cost_rows, double gate2,
+                                      double margin, double weight) {
+  const py::ssize_t k = w.shape(0);
+  check_square(w.request(), k, "w");
+  check_square(mu.request(), k, "mu");
+  check_square(d_in.request(), k, "d");
+  if (cols_in.ndim() != 1 || cols_in.shape(0) != k || cost_rows.ndim() != 2 ||
+      cost_rows.shape(0) != k)
+    throw std::invalid_argument("cols (K,) and cost_rows (K, N) must match the labels");
+  const py::ssize_t n_points = cost_rows.shape(1);
+  std::vector<std::int64_t> cols(cols_in.data(), cols_in.data() + k);
+  for (auto c : cols)
+    if (c < 0 || c >= n_points) throw std::invalid_argument("cols outside cost_rows");
+  std::vector<double> d(d_in.data(), d_in.data() + k * k);
+  swap_steps(w.data(), mu.data(), cols, d, cost_rows.data(), n_points, gate2, margin, weight);
   Indices cols_out(k);
   std::copy(cols.begin(), cols.end(), cols_out.mutable_data());
   Table d_out({k, k});
   std::copy(d.begin(), d.end(), d_out.mutable_data());
   return {cols_out, d_out};
+}
+
+// HandTracker._carry's shape stage after the gated match (label rows r (K,) of rows, matched to
+// points c (K,) of pts (N, 3) mm; cost (R, N) mm^2 of every carried row): the matched labels'
+// tables from w_all, mu_all (M, M); when some weight is set, the swap search and (points left
+// unmatched) the unmatched search (weight > 0), and the shape z-scores (suspect_z2 > 0): a
+// label over suspect_z2 is released. Returns the sure labels' r and c, and released (N,): the
+// label of each point the shape test released, -1 elsewhere.
+py::tuple carry_shape(const Table& w_all, const Table& mu_all, const Indices& rows,
+                      const Indices& r_in, const Indices& c_in, const Table& pts,
+                      const Table& cost, double gate2, double margin, double weight,
+                      double suspect_z2) {
+  const py::ssize_t m = w_all.shape(0), k = r_in.shape(0), n = pts.shape(0);
+  check_square(w_all.request(), m, "w_all");
+  check_square(mu_all.request(), m, "mu_all");
+  if (rows.ndim() != 1 || r_in.ndim() != 1 || c_in.ndim() != 1 || c_in.shape(0) != k ||
+      pts.ndim() != 2 || pts.shape(1) != 3 || cost.ndim() != 2 ||
+      cost.shape(0) != rows.shape(0) || cost.shape(1) != n)
+    throw std::invalid_argument("rows (R,), r, c (K,), pts (N, 3), cost (R, N) expected");
+  const auto R = rows.unchecked<1>();
+  std::vector<std::int64_t> r(r_in.data(), r_in.data() + k), cols(c_in.data(), c_in.data() + k),
+      labs(k);
+  for (py::ssize_t a = 0; a < k; ++a) {
+    if (r[a] < 0 || r[a] >= R.shape(0) || cols[a] < 0 || cols[a] >= n)
+      throw std::invalid_argument("r or c out of range");
+    labs[a] = R(r[a]);
+    if (labs[a] < 0 || labs[a] >= m) throw std::invalid_argument("a row beyond the labels");
+  }
+  const double* WA = w_all.data();
+  const double* MA = mu_all.data();
+  const double* X = pts.data();
+  std::vector<double> w(k * k), mu(k * k), d(k * k), c_r(k * n);
+  bool weighted = false;
+  for (py::ssize_t a = 0; a < k; ++a) {
+    for (py::ssize_t b = 0; b < k; ++b) {
+      w[a * k + b] = WA[labs[a] * m + labs[b]];
+      mu[a * k + b] = MA[labs[a] * m + labs[b]];
+      weighted = weighted || w[a * k + b] != 0.0;
+      double s = 0.0;
+      for (int j = 0; j < 3; ++j) {
+        const double t = X[3 * cols[a] + j] - X[3 * cols[b] + j];
+        s += t * t;
+      }
+      d[a * k + b] = std::sqrt(s);
+    }
+    std::copy(cost.data() + r[a] * n, cost.data() + (r[a] + 1) * n, c_r.begin() + a * n);
+  }
+  Indices released(n);
+  std::fill(released.mutable_data(), released.mutable_data() + n, -1);
+  std::vector<char> sure(k, 1);
+  if (weighted) {
+    if (weight > 0.0) {
+      swap_steps(w.data(), mu.data(), cols, d, c_r.data(), n, gate2, margin, weight);
+      if (k < n) unmatched_steps(w.data(), mu.data(), cols, d, c_r.data(), X, n, gate2, margin,
+                                 weight);
+    }
+    if (suspect_z2 > 0.0) {
+      std::vector<double> row(k);
+      auto rel = released.mutable_unchecked<1>();
+      for (py::ssize_t a = 0; a < k; ++a)
+        if (!(z2_of(w.data(), mu.data(), d, k, a, row) <= suspect_z2)) {
+          sure[a] = 0;
+          rel(cols[a]) = labs[a];
+        }
+    }
+  }
+  std::vector<std::int64_t> r_out, c_out;
+  for (py::ssize_t a = 0; a < k; ++a)
+    if (sure[a]) r_out.push_back(r[a]), c_out.push_back(cols[a]);
+  Indices r_arr(static_cast<py::ssize_t>(r_out.size())), c_arr(static_cast<py::ssize_t>(c_out.size()));
+  std::copy(r_out.begin(), r_out.end(), r_arr.mutable_data());
+  std::copy(c_out.begin(), c_out.end(), c_arr.mutable_data());
+  return py::make_tuple(r_arr, c_arr, released);
 }
 
 // HandTracker._carry's assignment when the gated matching has one obvious answer. The
@@ -247,43 +389,6 @@ GatedMatch gated_match(const Table& pos, const Table& vel, double dt, const Tabl
   std::copy(r.begin(), r.end(), r_out.mutable_data());
   std::copy(c.begin(), c.end(), c_out.mutable_data());
   return {rows_out, cost, r_out, c_out, unique};
-}
-
-// HandTracker._carry's shape inputs: the weights and mean distances (M, M) of the matched
-// labels labs (K,), w_all[labs][:, labs] and mu_all[labs][:, labs], and the distances (K, K) mm
-// between their points pts[cols] (scipy's euclidean: the root of the sum of squares)
-py::tuple shape_tables(const Table& w_all, const Table& mu_all, const Indices& labs,
-                       const Table& pts, const Indices& cols) {
-  const py::ssize_t m = w_all.shape(0), k = labs.shape(0), n = pts.shape(0);
-  check_square(w_all.request(), m, "w_all");
-  check_square(mu_all.request(), m, "mu_all");
-  if (labs.ndim() != 1 || cols.ndim() != 1 || cols.shape(0) != k || pts.ndim() != 2 ||
-      pts.shape(1) != 3)
-    throw std::invalid_argument("labs (K,), cols (K,) and pts (N, 3) expected");
-  const auto W = w_all.unchecked<2>();
-  const auto MU = mu_all.unchecked<2>();
-  const auto L = labs.unchecked<1>();
-  const auto I = cols.unchecked<1>();
-  const auto X = pts.unchecked<2>();
-  for (py::ssize_t a = 0; a < k; ++a)
-    if (L(a) < 0 || L(a) >= m || I(a) < 0 || I(a) >= n)
-      throw std::invalid_argument("labs or cols out of range");
-  Table w({k, k}), mu({k, k}), d({k, k});
-  auto w_o = w.mutable_unchecked<2>();
-  auto mu_o = mu.mutable_unchecked<2>();
-  auto d_o = d.mutable_unchecked<2>();
-  for (py::ssize_t a = 0; a < k; ++a)
-    for (py::ssize_t b = 0; b < k; ++b) {
-      w_o(a, b) = W(L(a), L(b));
-      mu_o(a, b) = MU(L(a), L(b));
-      double s = 0.0;
-      for (int j = 0; j < 3; ++j) {
-        const double t = X(I(a), j) - X(I(b), j);
-        s += t * t;
-      }
-      d_o(a, b) = std::sqrt(s);
-    }
-  return py::make_tuple(w, mu, d);
 }
 
 // HandTracker._markers: (M, 3) mm, the points pts (N, 3) in label order (labels (N,), -1
@@ -396,8 +501,9 @@ PYBIND11_MODULE(_shape_kernel, m) {
       .def_readonly("unique", &GatedMatch::unique);
   m.def("gated_match", &gated_match, py::arg("pos"), py::arg("vel"), py::arg("dt"),
         py::arg("pts"), py::arg("gate2"));
-  m.def("shape_tables", &shape_tables, py::arg("w_all"), py::arg("mu_all"), py::arg("labs"),
-        py::arg("pts"), py::arg("cols"));
+  m.def("carry_shape", &carry_shape, py::arg("w_all"), py::arg("mu_all"), py::arg("rows"),
+        py::arg("r"), py::arg("c"), py::arg("pts"), py::arg("cost"), py::arg("gate2"),
+        py::arg("margin"), py::arg("weight"), py::arg("suspect_z2"));
   m.def("nearest_sets", &nearest_sets, py::arg("points"), py::arg("anchors"));
   m.def("markers_of", &markers_of, py::arg("labels"), py::arg("pts"), py::arg("m"));
   m.def("accept_motion", &accept_motion, py::arg("markers"), py::arg("pos"), py::arg("vel"),

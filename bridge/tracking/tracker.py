@@ -734,29 +734,12 @@ class HandTracker:
         released = _unlabeled(len(pts))
         if len(r) >= 2:
             w_all, mu_all = self._shape_snapshot()
-            labs = rows[r]
-            if self._compiled:
-                w, mu, d = _shape_kernel.shape_tables(w_all, mu_all, labs, pts, c)
-            elif len(labs) == self.n_labels:  # every label matched: labs is 0..M-1 in order
-                w, mu = w_all, mu_all
+            if self._compiled:  # the same steps as below, in one call
+                r, c, released = _shape_kernel.carry_shape(
+                    w_all, mu_all, rows, r, c, pts, cost, gate2, cfg.swap_margin_mm2,
+                    cfg.shape_weight_mm2, cfg.suspect_z2)
             else:
-                w, mu = w_all[labs][:, labs], mu_all[labs][:, labs]
-            if np.count_nonzero(w):
-                if not self._compiled:
-                    d = _pairwise(pts[c])
-                if cfg.shape_weight_mm2 > 0:
-                    if self._compiled:
-                        c, d = _shape_kernel.swap_search(w, mu, c, d, cost[r], gate2,
-                                                         cfg.swap_margin_mm2, cfg.shape_weight_mm2)
-                    else:
-                        c, d = self._swap_search(w, mu, c, d, cost[r], gate2)
-                    if len(c) < len(pts):
-                        c, d = self._unmatched_search(w, mu, c, d, cost[r], gate2, pts)
-                if cfg.suspect_z2 > 0:
-                    z2 = _shape_kernel.shape_z2(w, mu, d) if self._compiled else _shape_z2(w, mu, d)
-                    sure = z2 <= cfg.suspect_z2
-                    released[c[~sure]] = labs[~sure]
-                    r, c = r[sure], c[sure]
+                r, c = self._shape_stage(w_all, mu_all, rows, r, c, pts, cost, gate2, released)
         carried = _unlabeled(len(pts))
         carried[c] = rows[r]
         ghost = np.zeros(len(pts), dtype=bool)
@@ -766,6 +749,32 @@ class HandTracker:
                 near = _sq_dist(pts[free], self._ghosts).min(axis=1)
                 ghost[free[near <= cfg.ghost_gate_mm**2]] = True
         return carried, ghost, released
+
+    def _shape_stage(self, w_all: np.ndarray, mu_all: np.ndarray, rows: np.ndarray,
+                     r: np.ndarray, c: np.ndarray, pts: np.ndarray, cost: np.ndarray,
+                     gate2: float, released: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The learnt shape's say on the gated match (label rows r -> points c): the swap and
+        unmatched searches, then the z-score test; a label it doubts is released (its point's
+        entry of released (N,) set to it, in place). Returns the sure labels' r and c.
+        """
+        cfg = self.config
+        labs = rows[r]
+        if len(labs) == self.n_labels:  # every label matched: labs is 0..M-1 in order
+            w, mu = w_all, mu_all
+        else:
+            w, mu = w_all[labs][:, labs], mu_all[labs][:, labs]
+        if not np.count_nonzero(w):
+            return r, c
+        d = _pairwise(pts[c])
+        if cfg.shape_weight_mm2 > 0:
+            c, d = self._swap_search(w, mu, c, d, cost[r], gate2)
+            if len(c) < len(pts):
+                c, d = self._unmatched_search(w, mu, c, d, cost[r], gate2, pts)
+        if cfg.suspect_z2 > 0:
+            sure = _shape_z2(w, mu, d) <= cfg.suspect_z2
+            released[c[~sure]] = labs[~sure]
+            r, c = r[sure], c[sure]
+        return r, c
 
     def _gated_match(self, pts: np.ndarray, t_ns: int, gate2: float
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

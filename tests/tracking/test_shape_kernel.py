@@ -158,22 +158,49 @@ def test_gated_match_leaves_ties_and_shared_points_to_scipy():
 
 
 @needs_kernel
-def test_shape_tables_markers_and_motion_are_the_pythons(demo_frames):
-    rng = np.random.default_rng(5)
-    stats = tracker._ShapeStats(19, 60)
-    for f in demo_frames["right"][:60]:
-        stats.update(f)
-    w_all, mu_all = stats.weights(5, (2.0, 6.0)), stats.mean
-    pts = demo_frames["right"][70][rng.permutation(19)]
-    labs = np.sort(rng.choice(19, 14, replace=False))
-    cols = rng.choice(19, 14, replace=False)
-    w, mu, d = kernel.shape_tables(w_all, mu_all, labs, pts, cols)
-    np.testing.assert_array_equal(w, w_all[labs][:, labs])
-    np.testing.assert_array_equal(mu, mu_all[labs][:, labs])
-    np.testing.assert_array_equal(d, tracker._pairwise(pts[cols]))
+def test_carry_shape_is_the_pythons_shape_stage(demo_frames):
+    cfg = TrackerConfig()
+    gate2 = cfg.gate_mm**2
+    t = _python_tracker()
+    for k in range(60):
+        markers = demo_frames["right"][k]
+        t._accept(markers, k * 8_333_333, np.arange(19), "tracked", "tracking", 0, 0, None)
+    w_all, mu_all = t._shape.weights(cfg.shape_min_frames, cfg.shape_std_range_mm), t._shape.mean
+    changed = released = 0
+    for seed in range(16):
+        rng = np.random.default_rng(seed)
+        pts = demo_frames["right"][70 + seed][rng.permutation(19)]
+        if seed % 2:  # ghosts near markers: the unmatched search's case
+            pts = np.vstack([pts, pts[:2] + rng.normal(0.0, 4.0, (2, 3))])
+        rows = np.sort(rng.choice(19, 19 - seed % 4, replace=False))  # labels carried
+        pred = demo_frames["right"][70 + seed][rows] + rng.normal(0.0, 5.0, (len(rows), 3))
+        if seed % 3 == 0:  # a marker 12 mm off its place: the z-score test doubts it
+            pts[0] += 12.0 / np.sqrt(3.0)
+        cost = tracker._sq_dist(pred, pts)
+        r, c = linear_sum_assignment(np.where(cost <= gate2, cost, tracker._BIG))
+        for a, b in rng.choice(len(r), (2, 2), replace=False):  # two swaps to undo
+            c[a], c[b] = c[b], c[a]
+        want_released = tracker._unlabeled(len(pts))
+        want_r, want_c = t._shape_stage(w_all, mu_all, rows, r, c, pts, cost, gate2,
+                                        want_released)
+        got_r, got_c, got_released = kernel.carry_shape(
+            w_all, mu_all, rows, r, c, pts, cost, gate2, cfg.swap_margin_mm2,
+            cfg.shape_weight_mm2, cfg.suspect_z2)
+        np.testing.assert_array_equal(got_r, want_r)
+        np.testing.assert_array_equal(got_c, want_c)
+        np.testing.assert_array_equal(got_released, want_released)
+        changed += dict(zip(want_r.tolist(), want_c.tolist())) != dict(zip(r.tolist(),
+                                                                           c.tolist()))
+        released += int((want_released >= 0).sum())
+    assert changed >= 8 and released >= 1  # the searches moved points and the test doubted
     with pytest.raises(ValueError, match="out of range"):
-        kernel.shape_tables(w_all, mu_all, labs, pts, cols + 19)
+        kernel.carry_shape(w_all, mu_all, rows, r, c + 30, pts, cost, gate2, 1.0, 1.0, 1.0)
 
+
+@needs_kernel
+def test_markers_and_motion_are_the_pythons(demo_frames):
+    rng = np.random.default_rng(5)
+    pts = demo_frames["right"][70][rng.permutation(19)]
     py = _moving(demo_frames, 80, [3, 7])
     labels = rng.permutation(np.r_[np.arange(17), -1, 5])  # one point unlabeled, 5 twice
     np.testing.assert_array_equal(kernel.markers_of(labels, pts, 19), py._markers(labels, pts))
