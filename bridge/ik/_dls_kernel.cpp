@@ -14,6 +14,7 @@
 #include <pinocchio/algorithm/joint-configuration.hpp>
 
 #include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -329,6 +330,73 @@ class DlsKernel {
   VectorXd abd_limit_;
 };
 
+// numpy's argmax of a[0..n): the first largest entry, or the first NaN (-1 when n is 0)
+Index argmax(const double* a, Index n) {
+  Index best = n ? 0 : -1;
+  for (Index i = 0; i < n; ++i) {
+    if (std::isnan(a[i])) return i;
+    if (a[i] > a[best]) best = i;
+  }
+  return best;
+}
+
+// The numbers behind bridge.ik.plausibility.check_plausibility, as its numpy computes them:
+// err, sigma (M,) mm, a solve's marker errors and their usual residuals; tie (T,) rad, its DIP
+// ties; and, for the temporal tests, the previous solve's visible (M,) and errors (M,) with
+// `visible` and the usual rises `increase` (M,) mm (all four empty: no previous solve), and
+// q, prev_q, limits (J,) rad (empty: no previous pose). Returns (worst marker, its error mm,
+// its sigma score, the largest DIP tie in degrees, the marker whose residual rose most
+// (-1: none seen in both), that rise in units of its usual rise and in mm, the joint that
+// moved most (-1: none) and that move as a fraction of its limit).
+using Mask = py::array_t<bool, py::array::c_style | py::array::forcecast>;
+
+py::tuple plausibility_scores(const VectorXd& err, const VectorXd& sigma, const VectorXd& tie,
+                              const Mask& visible, const VectorXd& increase,
+                              const Mask& prev_visible, const VectorXd& prev_err,
+                              const VectorXd& q, const VectorXd& prev_q,
+                              const VectorXd& limits) {
+  const Index m = err.size();
+  if (sigma.size() != m) throw std::invalid_argument("err and sigma must have M entries");
+  VectorXd scores = err.array() / sigma.array();
+  const Index worst = argmax(scores.data(), m);
+  double tie_max = 0.0;
+  if (tie.size()) {
+    VectorXd a = tie.cwiseAbs();
+    tie_max = a[argmax(a.data(), a.size())] * (180.0 / 3.141592653589793);  // math.degrees
+  }
+  Index k_rise = -1;
+  double rise_score = 0.0, rise_mm = 0.0;
+  if (prev_err.size() != 0) {
+    if (visible.ndim() != 1 || visible.shape(0) != m || prev_visible.ndim() != 1 ||
+        prev_visible.shape(0) != m ||
+        increase.size() != m || prev_err.size() != m)
+      throw std::invalid_argument("visible, increase and the previous solve must have M entries");
+    VectorXd rise = err - prev_err, z(m);
+    bool any = false;
+    for (Index i = 0; i < m; ++i) {
+      const bool both = visible.data()[i] && prev_visible.data()[i];
+      any = any || both;
+      z[i] = both ? rise[i] / increase[i] : -INFINITY;
+    }
+    if (any) {
+      k_rise = argmax(z.data(), m);
+      rise_score = z[k_rise];
+      rise_mm = rise[k_rise];
+    }
+  }
+  Index j = -1;
+  double change = 0.0;
+  if (prev_q.size()) {
+    if (q.size() != prev_q.size() || limits.size() != q.size())
+      throw std::invalid_argument("q, prev_q and limits must have J entries");
+    VectorXd frac = (q - prev_q).cwiseAbs().array() / limits.array();
+    j = argmax(frac.data(), frac.size());
+    change = frac[j];
+  }
+  return py::make_tuple(worst, m ? err[worst] : 0.0, m ? scores[worst] : 0.0, tie_max, k_rise,
+                        rise_score, rise_mm, j, change);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_dls_kernel, m) {
@@ -355,4 +423,7 @@ PYBIND11_MODULE(_dls_kernel, m) {
       .def("positions", &DlsKernel::positions, py::arg("frames"))
       .def("orientations", &DlsKernel::orientations, py::arg("frames"))
       .def("outputs", &DlsKernel::outputs, py::arg("mirror"));
+  m.def("plausibility_scores", &plausibility_scores, py::arg("err"), py::arg("sigma"),
+        py::arg("tie"), py::arg("visible"), py::arg("increase"), py::arg("prev_visible"),
+        py::arg("prev_err"), py::arg("q"), py::arg("prev_q"), py::arg("limits"));
 }

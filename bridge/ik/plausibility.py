@@ -41,6 +41,11 @@ import numpy as np
 from .joints import JOINT_GROUPS
 from .solver import IKResult
 
+try:
+    from . import _dls_kernel as _kernel
+except ImportError:  # not built: the numbers in numpy (the same ones)
+    _kernel = None
+
 if TYPE_CHECKING:
     from ..markerset import MarkerSet
     from .solver import IKSolver
@@ -212,16 +217,12 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
     negative or not finite (a clock glitch), the temporal tests are skipped. max_increase and
     joint_change_scale loosen or tighten the temporal tests.
     """
-    err = np.asarray(result.marker_errors_mm, dtype=np.float64)
-    han19 = len(err) == len(_HAN19_SIGMA)
-    if sigma_mm is None:
-        sigma_mm = _HAN19_SIGMA if han19 else DEFAULT_SIGMA_MM
-    scores = err / sigma_mm
-    worst = int(scores.argmax()) if len(err) else 0
-    worst_mm = float(err[worst]) if len(err) else 0.0
-    worst_sigma = float(scores[worst]) if len(err) else 0.0
-
-    tie = math.degrees(float(np.abs(result.dip_tie_rad).max())) if len(result.dip_tie_rad) else 0.0
+    compare = (previous is not None and not (isinstance(previous, IKResult) and not previous.ok)
+               and dt_s is not None and 0.0 <= dt_s <= MAX_TEMPORAL_DT_S)
+    limits = _joint_limits_rad(dt_s, joint_change_scale) if compare else None
+    worst, worst_mm, worst_sigma, tie, k_rise, rise_score, rise_mm, j, change = (
+        (_scores_compiled if _kernel is not None else _scores)(
+            result, sigma_mm, previous if compare else None, limits))
 
     def verdict(ok: bool, reason: str, rise: float = 0.0, change: float = 0.0) -> Plausibility:
         return Plausibility(ok, reason, float(result.residual_mm), worst_mm, worst_sigma, tie,
@@ -240,25 +241,8 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
         return verdict(True, "")
     if dt_s is None:
         raise ValueError("dt_s (seconds since the previous pose) is required with a previous pose")
-    if not 0.0 <= dt_s <= MAX_TEMPORAL_DT_S:  # stale, backwards or NaN: nothing to compare
+    if not compare:  # stale, backwards or NaN: nothing to compare
         return verdict(True, "")
-
-    rise_score, k_rise, rise_mm = 0.0, -1, 0.0
-    if isinstance(previous, IKResult):
-        both = result.visible & previous.visible
-        if np.count_nonzero(both):
-            rise = err - previous.marker_errors_mm
-            z = rise / (_HAN19_INCREASE if han19 else DEFAULT_INCREASE_MM)
-            z[~both] = -np.inf
-            k_rise = int(z.argmax())
-            rise_score, rise_mm = float(z[k_rise]), float(rise[k_rise])
-        prev_q = previous.joint_angles_rad
-    else:
-        prev_q = np.asarray(previous, dtype=np.float64)
-    dq = np.abs(result.joint_angles_rad - prev_q)
-    frac = dq / _joint_limits_rad(dt_s, joint_change_scale)
-    j = int(frac.argmax())
-    change = float(frac[j])
     limit = _increase_limit(dt_s, max_increase)
     if rise_score > limit:
         return verdict(False, f"marker {k_rise}'s residual rose by {rise_mm:.1f} mm in "
@@ -267,10 +251,78 @@ def check_plausibility(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
     if change > 1.0:
         from .joints import JOINT_NAMES
 
-        return verdict(False, f"joint {JOINT_NAMES[j]} moved {np.degrees(dq[j]):.0f} deg in "
+        prev_q = previous.joint_angles_rad if isinstance(previous, IKResult) else previous
+        dq = abs(float(result.joint_angles_rad[j]) - float(np.asarray(prev_q)[j]))
+        return verdict(False, f"joint {JOINT_NAMES[j]} moved {math.degrees(dq):.0f} deg in "
                               f"{dt_s * 1e3:.1f} ms > its limit "
-                              f"{np.degrees(dq[j] / change):.0f} deg", rise_score, change)
+                              f"{math.degrees(dq / change):.0f} deg", rise_score, change)
     return verdict(True, "", rise_score, change)
+
+
+_Scores = tuple[int, float, float, float, int, float, float, int, float]
+"""(worst marker, its error mm, its sigma score, the largest DIP tie in degrees, the marker
+whose residual rose most (-1: none compared), that rise in its usual rises and in mm, the joint
+that moved most (-1: none compared), that move as a fraction of its limit)."""
+
+
+def _scores(result: IKResult, sigma_mm: np.ndarray | float | None,
+            previous: IKResult | np.ndarray | None, limits: np.ndarray | None) -> _Scores:
+    """check_plausibility's numbers (previous None: no temporal ones; limits: the joints'
+    at this interval, rad)."""
+    err = np.asarray(result.marker_errors_mm, dtype=np.float64)
+    han19 = len(err) == len(_HAN19_SIGMA)
+    if sigma_mm is None:
+        sigma_mm = _HAN19_SIGMA if han19 else DEFAULT_SIGMA_MM
+    scores = err / sigma_mm
+    worst = int(scores.argmax()) if len(err) else 0
+    worst_mm = float(err[worst]) if len(err) else 0.0
+    worst_sigma = float(scores[worst]) if len(err) else 0.0
+    tie = math.degrees(float(np.abs(result.dip_tie_rad).max())) if len(result.dip_tie_rad) else 0.0
+    rise_score, k_rise, rise_mm, j, change = 0.0, -1, 0.0, -1, 0.0
+    if previous is not None:
+        if isinstance(previous, IKResult):
+            both = result.visible & previous.visible
+            if np.count_nonzero(both):
+                rise = err - previous.marker_errors_mm
+                z = rise / (_HAN19_INCREASE if han19 else DEFAULT_INCREASE_MM)
+                z[~both] = -np.inf
+                k_rise = int(z.argmax())
+                rise_score, rise_mm = float(z[k_rise]), float(rise[k_rise])
+            prev_q = previous.joint_angles_rad
+        else:
+            prev_q = np.asarray(previous, dtype=np.float64)
+        frac = np.abs(result.joint_angles_rad - prev_q) / limits
+        j = int(frac.argmax())
+        change = float(frac[j])
+    return worst, worst_mm, worst_sigma, tie, k_rise, rise_score, rise_mm, j, change
+
+
+_NONE = np.zeros(0)
+_NO_MASK = np.zeros(0, dtype=bool)
+
+
+def _scores_compiled(result: IKResult, sigma_mm: np.ndarray | float | None,
+                     previous: IKResult | np.ndarray | None, limits: np.ndarray | None
+                     ) -> _Scores:
+    """``_scores`` in the IK kernel (``plausibility_scores``): the same numbers, one call."""
+    err = result.marker_errors_mm
+    han19 = len(err) == len(_HAN19_SIGMA)
+    if sigma_mm is None:
+        sigma = _HAN19_SIGMA if han19 else np.full(len(err), DEFAULT_SIGMA_MM)
+    else:
+        sigma = np.broadcast_to(np.asarray(sigma_mm, dtype=np.float64), np.shape(err))
+    increase, prev_vis, prev_err, prev_q = _NONE, _NO_MASK, _NONE, _NONE
+    if isinstance(previous, IKResult):
+        increase = _HAN19_INCREASE if han19 else np.full(len(err), DEFAULT_INCREASE_MM)
+        prev_vis, prev_err, prev_q = (previous.visible, previous.marker_errors_mm,
+                                      previous.joint_angles_rad)
+    elif previous is not None:
+        prev_q = previous
+    worst, worst_mm, worst_sigma, tie, k_rise, rise_score, rise_mm, j, change = (
+        _kernel.plausibility_scores(err, sigma, result.dip_tie_rad, result.visible, increase,
+                                    prev_vis, prev_err, result.joint_angles_rad, prev_q,
+                                    _NONE if limits is None else limits))
+    return (max(worst, 0), worst_mm, worst_sigma, tie, k_rise, rise_score, rise_mm, j, change)
 
 
 def is_plausible(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,

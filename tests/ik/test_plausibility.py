@@ -15,6 +15,7 @@ from bridge.ik import (
     check_plausibility,
     is_plausible,
 )
+from bridge.ik import plausibility
 from bridge.ik.plausibility import (
     MAX_TEMPORAL_DT_S,
     PLAUSIBLE_MAX_INCREASE,
@@ -174,3 +175,51 @@ def test_a_joint_jump_beyond_its_limit_is_implausible(right_sequence):
     assert not is_plausible(res, previous=jumped, dt_s=DT)
     assert check_plausibility(res, previous=jumped, dt_s=10 * DT).ok  # 70 deg in 83 ms is fine
     assert check_plausibility(res, previous=res.joint_angles_rad, dt_s=DT).ok
+
+
+@pytest.mark.skipif(plausibility._kernel is None, reason="bridge.ik._dls_kernel not built")
+def test_the_kernels_numbers_are_numpys(right_sequence):
+    solver = IKSolver(right_sequence.truth)
+    rng = np.random.default_rng(4)
+    results = []
+    for x in right_sequence.markers_mm[:12]:
+        y = x.copy()
+        y[rng.choice(19, int(rng.integers(0, 4)), replace=False)] = np.nan  # hidden markers
+        if rng.random() < 0.5:  # now and then a swap: large errors, rises, joint moves
+            a, b = rng.choice(19, 2, replace=False)
+            y[[a, b]] = y[[b, a]]
+        results.append(solver.solve(y))
+    limits = plausibility._joint_limits_rad(REFERENCE_DT_S)
+    compared = 0
+    for prev, res in zip(results, results[1:], strict=False):
+        for previous, sigma in ((prev, None), (prev.joint_angles_rad, None), (None, None),
+                                (prev, 3.0), (None, np.linspace(1.0, 4.0, 19))):
+            args = (res, sigma, previous, None if previous is None else limits)
+            want, got = plausibility._scores(*args), plausibility._scores_compiled(*args)
+            assert got == want
+            compared += previous is not None and want[4] >= 0
+    assert compared >= 10  # the rise test compared markers seen in both solves
+
+
+@pytest.mark.skipif(plausibility._kernel is None, reason="bridge.ik._dls_kernel not built")
+def test_the_verdicts_alike_with_and_without_the_kernel(right_sequence, monkeypatch):
+    solver = IKSolver(right_sequence.truth)
+    ms = right_sequence.truth.markerset
+    a, b = ms.index("RingTip"), ms.index("PinkyTip")
+
+    def verdicts() -> list[tuple]:
+        out, prev = [], None
+        for k, x in enumerate(right_sequence.markers_mm[:30]):
+            y = x.copy()
+            if k % 4 == 3:
+                y[[a, b]] = y[[b, a]]
+            res = solver.solve(y, commit=False)
+            v = check_plausibility(res, previous=prev, dt_s=REFERENCE_DT_S)
+            out.append(tuple(v))
+            prev = res if v.ok else prev
+        return out
+
+    compiled = verdicts()
+    monkeypatch.setattr(plausibility, "_kernel", None)
+    assert verdicts() == compiled
+    assert sum(not v[0] for v in compiled) >= 5  # the swaps fail
