@@ -374,10 +374,11 @@ def suspect_swaps(result: IKResult, markers_mm: np.ndarray, tips: np.ndarray,
     err = np.asarray(result.marker_errors_mm, dtype=np.float64)
     sigma = _HAN19_SIGMA if len(err) == len(_HAN19_SIGMA) else np.full(len(err),
                                                                          DEFAULT_SIGMA_MM)
-    vis = np.asarray(result.visible, bool)[tips]
-    z = np.where(vis, err[tips] / sigma[tips], 0.0)
-    if n_alternatives <= 0 or not np.count_nonzero(z > gate_sigma):
+    z = err[tips] / sigma[tips]  # 0 for a hidden tip: its error is 0
+    if n_alternatives <= 0 or not (z > gate_sigma).any():
         return []
+    vis = np.asarray(result.visible, bool)[tips]
+    z = np.where(vis, z, 0.0)
     x = np.asarray(markers_mm, dtype=np.float64)[tips]
     ranked = []
     for a in range(len(tips)):
