@@ -185,12 +185,15 @@ class PoseMonitor:
                 self.correct.append(ok)
 
     def per_frame(self) -> dict[str, list]:
-        """The pose frames so far in arrival order: ``e2e_ms``, ``bridge_ms`` and ``cnn``
-        (True where some hand was not tracked).
+        """The pose frames so far in arrival order: ``e2e_ms``, ``bridge_ms``, ``wire_in_ms``
+        (publisher to bridge), ``wire_out_ms`` (bridge to here) and ``cnn`` (True where some
+        hand was not tracked).
         """
         with self._lock:
             return {"e2e_ms": [t * 1e-6 for t in self.e2e_ns],
                     "bridge_ms": [t * 1e-6 for t in self.bridge_ns],
+                    "wire_in_ms": [w[0] * 1e-6 for w in self.wire_ns],
+                    "wire_out_ms": [w[1] * 1e-6 for w in self.wire_ns],
                     "cnn": list(self.relabel)}
 
     def summary(self) -> MonitorSummary:

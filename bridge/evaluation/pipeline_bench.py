@@ -148,8 +148,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
     settings: its ``--settings`` file).
 
     per_frame: also ``report["per_frame"]``, the main run's pose frames in arrival order:
-    ``e2e_ms``, ``bridge_ms`` and ``cnn`` (some hand not tracked: a CNN call or another
-    state), for ``bridge.evaluation.latency_plot``.
+    ``e2e_ms``, ``bridge_ms``, ``wire_in_ms``, ``wire_out_ms`` and ``cnn`` (some hand not
+    tracked: a CNN call or another state), for ``bridge.evaluation.latency_plot``.
     """
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     # peers do not forward to each other: the publisher connects to the bridge and to us

@@ -145,6 +145,8 @@ def test_bench_reports_the_documented_keys(tmp_path):
     frames = report["per_frame"]
     assert len(frames["e2e_ms"]) == len(frames["cnn"]) == report["frames_received"]
     assert abs(np.percentile(frames["e2e_ms"], 50) - report["e2e_ms_p50"]) < 1e-9
+    parts = np.add(frames["wire_in_ms"], frames["bridge_ms"]) + frames["wire_out_ms"]
+    np.testing.assert_allclose(parts, frames["e2e_ms"], rtol=0, atol=1e-9)  # the hops add up
     assert sum(frames["cnn"]) == report["frames_relabel"]
     split = cpu_split()
     if split is not None:  # the bridge had a core to itself; this thread got its own back
