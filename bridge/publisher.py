@@ -6,11 +6,8 @@ Library::
                           max_frames=None, stop=threading.Event(), progress=print)
 
 publishes each SourceFrame on ``handtrack/v1/markers/<source_id>`` (and, with ``truth``, its
-MarkerTruth on ``handtrack/v1/truth/<source_id>``, put *after* the frame: the frame leaves as
-soon as a tracker's would, and the truth still reaches a scorer before the frame's poses, which
-need the bridge's ~1 ms; ``bridge.evaluation.monitor`` scores in any order. Before the frame, the
-scorer's work on the truth delayed the frame on a shared CPU: the bench's publisher-to-bridge
-hop 0.30 -> 0.16-0.20 ms median). QoS: express (no batching),
+MarkerTruth on ``handtrack/v1/truth/<source_id>``, put *before* the frame so that a consumer
+has the truth when the frame's poses arrive). QoS: express (no batching),
 ``CongestionControl.DROP`` (a slow network or a busy machine drops frames instead of stalling
 the tracker; Zenoh drops a message its queue cannot take within ~1 ms), ``Priority.REAL_TIME``;
 encoding ``application/protobuf``. ``block=True`` (``--block``) uses ``CongestionControl.BLOCK``
@@ -164,6 +161,8 @@ def run_publisher(
                 break
             if not next_report:
                 next_report = schedule.first + int(progress_interval_s * 1e9)
+            if truths is not None:
+                truths.put(_truth_bytes(frame, source_id, source.hand_sides))
             markers.put(
                 encode_marker_frame(
                     frame.points_mm,
@@ -173,8 +172,6 @@ def run_publisher(
                     marker_ids=frame.marker_ids,
                 )
             )
-            if truths is not None:
-                truths.put(_truth_bytes(frame, source_id, source.hand_sides))
             sent += 1
             if progress is not None and time.perf_counter_ns() >= next_report:
                 progress(schedule.stats(sent))
