@@ -9,9 +9,9 @@ without a C++17 compiler, pybind11 or the headers (a build without isolation) th
 still installs and the IK runs in Python, slower, with the same results (``bridge.ik.solver``;
 ``tests/ik/test_dls_kernel.py`` says when the kernel is missing).
 
-``bridge/tracking/_shape_kernel.cpp`` is the tracker's learnt-shape arithmetic (the running
-distance statistics, the swap search, the shape z-scores) on plain arrays; it needs only
-pybind11 and is optional the same way (``bridge.tracking.tracker``,
+``bridge/tracking/_shape_kernel.cpp`` is the tracker's arithmetic (the gated assignment, the
+learnt shape's statistics and searches, the splitter's anchor distances) on plain arrays; it
+needs only pybind11 and is optional the same way (``bridge.tracking.tracker``,
 ``tests/tracking/test_shape_kernel.py``).
 """
 

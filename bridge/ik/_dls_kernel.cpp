@@ -1,6 +1,8 @@
 // The damped least-squares iteration of bridge/ik/solver.py, compiled against Pinocchio's C++
 // headers: the same algorithm step for step, without the Python overhead around each
-// Pinocchio call (about 60-100 us per iteration in Python, under 10 us here).
+// Pinocchio call (about 60-100 us per iteration in Python, under 10 us here); `solve` also
+// returns everything the solver's result keeps, and plausibility_scores computes the numbers
+// of bridge/ik/plausibility.py's check, numpy's to the bit.
 //
 // Units and frames are the Python solver's: metres, radians, the canonical right-hand model in
 // the tracker's right-handed world frame, quaternions (x, y, z, w). The kernel owns its own
@@ -400,7 +402,8 @@ py::tuple plausibility_scores(const VectorXd& err, const VectorXd& sigma, const 
 }  // namespace
 
 PYBIND11_MODULE(_dls_kernel, m) {
-  m.doc() = "The IK solver's damped least-squares iteration, compiled (bridge/ik/solver.py).";
+  m.doc() = "The IK solver's damped least-squares iteration and the plausibility check's numbers, "
+            "compiled (bridge/ik/solver.py, bridge/ik/plausibility.py).";
   py::class_<DlsKernel>(m, "DlsKernel")
       .def(py::init<const std::vector<std::string>&, const std::vector<int>&, const RowMatrixXd&,
                     const std::vector<Matrix4dRow>&, const std::vector<int>&,

@@ -268,7 +268,8 @@ that moved most (-1: none compared), that move as a fraction of its limit)."""
 def _scores(result: IKResult, sigma_mm: np.ndarray | float | None,
             previous: IKResult | np.ndarray | None, limits: np.ndarray | None) -> _Scores:
     """check_plausibility's numbers (previous None: no temporal ones; limits: the joints'
-    at this interval, rad)."""
+    at this interval, rad).
+    """
     err = np.asarray(result.marker_errors_mm, dtype=np.float64)
     han19 = len(err) == len(_HAN19_SIGMA)
     if sigma_mm is None:

@@ -1,7 +1,9 @@
-// The tracker's learnt-shape arithmetic (bridge/tracking/tracker.py) compiled: the running
-// statistics of the distances between labels, the swap search over them and the per-label
-// shape z-scores. Each function is the Python one step for step, on small (19 x 19) tables
-// where numpy's per-call cost dominated (a two-hand frame 1.33 -> 1.05 ms with it).
+// The tracker's arithmetic (bridge/tracking/tracker.py, hands.py) compiled: the gated
+// assignment of the carried labels, the running statistics of the distances between labels,
+// the swap and unmatched searches over them, the per-label shape z-scores, the marker table,
+// the motion update and the splitter's nearest-anchor table. Each function is the Python one
+// step for step, on small (19 x 19) tables where numpy's per-call cost dominated (a two-hand
+// frame 1.33 -> 0.61 ms with it, 0.96 -> 0.61 ms against the Python backend today).
 //
 // Units are the Python ones: millimetres, mm^2, 1/mm^2. Sums over a row follow numpy's order
 // (its pairwise summation with 8 partial sums), so the results are numpy's to the last bit.
@@ -486,7 +488,7 @@ py::tuple nearest_sets(const Table& points, const std::vector<Table>& anchors) {
 }  // namespace
 
 PYBIND11_MODULE(_shape_kernel, m) {
-  m.doc() = "The tracker's learnt-shape arithmetic, compiled (bridge.tracking.tracker).";
+  m.doc() = "The tracker's arithmetic, compiled (bridge.tracking.tracker, bridge.tracking.hands).";
   m.def("shape_update", &shape_update, py::arg("count"), py::arg("mean"), py::arg("var"),
         py::arg("markers"), py::arg("horizon"));
   m.def("shape_z2", &shape_z2, py::arg("w"), py::arg("mu"), py::arg("d"));

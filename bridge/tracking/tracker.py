@@ -172,10 +172,11 @@ class TrackerConfig:
     relabels from scratch; frames right 99.33 % either way (one hand 99.38 %, 240 Hz
     interpolated 99.46 %), with 2 ghosts a frame 91.25 -> 91.38 %, ghosts lasting up to 60
     frames 84.46 -> 84.71 %; User 4 capture2 98.23 -> 98.24 % (kept in 234 of 268).
-    backend: where the learnt-shape arithmetic runs (the distance statistics, the swap search,
-    the shape z-scores): "compiled" (``bridge.tracking._shape_kernel``, the same arithmetic
-    in C++: a two-hand frame 1.33 -> 1.05 ms on the AMD EPYC VM), "python", or "auto" (compiled
-    when built).
+    backend: where the tracker's arithmetic runs (the gated assignment, the distance
+    statistics, the swap and unmatched searches, the shape z-scores, the marker table and the
+    motion update): "compiled" (``bridge.tracking._shape_kernel``, the same results in C++: a
+    two-hand frame 0.96 -> 0.61 ms on the AMD EPYC VM), "python", or "auto" (compiled when
+    built).
     """
 
     gate_mm: float = 35.0

@@ -14,8 +14,8 @@ from bridge.ik import (
     check_labeling,
     check_plausibility,
     is_plausible,
+    plausibility,
 )
-from bridge.ik import plausibility
 from bridge.ik.plausibility import (
     MAX_TEMPORAL_DT_S,
     PLAUSIBLE_MAX_INCREASE,

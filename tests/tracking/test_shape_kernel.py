@@ -20,7 +20,7 @@ needs_kernel = pytest.mark.skipif(kernel is None, reason="bridge.tracking._shape
 
 def test_the_kernel_is_built_by_the_install():
     # pip install builds it (setup.py); it is optional (no compiler: the Python arithmetic,
-    # about 0.28 ms more a two-hand frame on the development VM), so only CI (.ci/run) insists
+    # about 0.36 ms more a two-hand frame on the development VM), so only CI (.ci/run) insists
     if kernel is None:
         message = ("bridge.tracking._shape_kernel is missing: reinstall with a C++17 compiler "
                    "(pip install -e .); the tracker's shape arithmetic runs in Python")
