@@ -63,6 +63,8 @@ INLINE_GAP_NS = 200_000
 """A frame that arrives within this of the last frame's end is a backlog: it goes to the queue
 (where drop-oldest bounds the latency) instead of running in Zenoh's callback."""
 
+_YIELD = getattr(os, "sched_yield", None)  # POSIX only; elsewhere nothing to yield to
+
 log = logging.getLogger(__name__)
 
 
@@ -452,10 +454,10 @@ class BridgeService:
             pub.put(payload)
             t_done = time.time_ns()
         finally:  # deferred relabels run after the poses went out (or failed to)
-            if self.pipeline.deferring:
+            if self.pipeline.deferring and _YIELD is not None:
                 # Zenoh's sending thread shares this CPU (the bench pins the bridge to one):
                 # let it send before the relabel's milliseconds, not after them
-                os.sched_yield()
+                _YIELD()
             later = self.pipeline.confirm()
             with self._lock:
                 c = self.counters
