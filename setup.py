@@ -23,6 +23,11 @@ from pathlib import Path
 
 from setuptools import setup
 
+# the kernels reproduce numpy's and scipy's arithmetic to the bit, and numpy never fuses a
+# multiply and an add: no FMA contraction (GCC's default in C++, Clang's within a statement,
+# wherever the target has FMA: arm64, x86 with -march=native)
+NUMPY_ARITHMETIC = [] if sys.platform == "win32" else ["-ffp-contract=off"]
+
 
 def cmeel_include_dirs() -> list[str] | None:
     """The cmeel prefix's include dirs (Pinocchio, Boost; Eigen under eigen3) on sys.path."""
@@ -43,7 +48,8 @@ def kernel_extensions() -> list:
         return []
     # the tracker's shape arithmetic needs nothing but pybind11
     shape = Pybind11Extension("bridge.tracking._shape_kernel",
-                              ["bridge/tracking/_shape_kernel.cpp"], cxx_std=17, optional=True)
+                              ["bridge/tracking/_shape_kernel.cpp"], cxx_std=17, optional=True,
+                              extra_compile_args=NUMPY_ARITHMETIC)
     include = cmeel_include_dirs()
     if include is None:
         warnings.warn("Pinocchio / Eigen headers (build requirements libpinocchio, cmeel-eigen) "
@@ -59,6 +65,7 @@ def kernel_extensions() -> list:
                        ("BOOST_FUSION_INVOKE_MAX_ARITY", "12")],
         cxx_std=17,
         optional=True,
+        extra_compile_args=NUMPY_ARITHMETIC,
     )]
 
 

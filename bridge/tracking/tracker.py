@@ -790,7 +790,7 @@ class HandTracker:
             dt = 0.0 if self._t_ns is None else (t_ns - self._t_ns) * 1e-9
             m = _shape_kernel.gated_match(self._pos, self._vel, dt, pts, gate2)
             rows, cost = m.rows, m.cost
-            if m.unique:
+            if m.unique and gate2 < _BIG:  # a gate beyond _BIG ties the unmatched columns
                 return rows, cost, m.r, m.c
         else:
             rows = self.tracked.nonzero()[0]

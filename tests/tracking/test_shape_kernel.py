@@ -158,6 +158,26 @@ def test_gated_match_leaves_ties_and_shared_points_to_scipy():
 
 
 @needs_kernel
+def test_a_gate_beyond_the_unmatched_cost_leaves_the_match_to_scipy():
+    # gate2 >= _BIG: a point in the gate costs as much as an unmatched label's own column, so
+    # the kernel's obvious answer need not be scipy's; the tracker asks scipy
+    pos = np.array([[0.0, 0.0, 0.0], [1e7, 0.0, 0.0], [np.nan, np.nan, np.nan]])
+    pts = np.array([[2e6, 0.0, 0.0], [1e7 + 1.0, 0.0, 0.0]])
+    for gate_mm in (1e6, 1e7):
+        t = HandTracker(lambda *a, **k: None, "right", 3,
+                        TrackerConfig(backend="compiled", gate_mm=gate_mm))
+        t._pos, t._t_ns = pos.copy(), 0
+        gate2 = gate_mm * gate_mm
+        assert kernel.gated_match(t._pos, t._vel, 0.0, pts, gate2).unique  # but not scipy's
+        cost = tracker._sq_dist(pos[:2], pts)
+        r, c = linear_sum_assignment(np.hstack([np.where(cost <= gate2, cost, tracker._BIG),
+                                                tracker._missing(2, gate2)]))
+        _, _, got_r, got_c = t._gated_match(pts, 0, gate2)
+        np.testing.assert_array_equal(got_r, r[c < 2])
+        np.testing.assert_array_equal(got_c, c[c < 2])
+
+
+@needs_kernel
 def test_carry_shape_is_the_pythons_shape_stage(demo_frames):
     cfg = TrackerConfig()
     gate2 = cfg.gate_mm**2
