@@ -328,37 +328,28 @@ class IKSolver:
         else:
             q = self._q.copy()
             max_it = self.config.max_iterations_warm
-        if self._kernel is not None:
-            return self._compiled_solve(q, x[vis], vis, plan, max_it, commit)
-        q, e, it = self._iterate(q, x[vis], plan, max_it)
-        err = np.zeros(self._n_markers)
-        err[vis] = np.sqrt((e * e).sum(axis=1)) * 1e3
-        rms = math.sqrt(float((err * err).sum()) / plan.k)
-        if not (rms <= self.config.diverged_mm and np.isfinite(q).all()):
-            if commit:
-                self._q = None
-            return self._fail(vis, f"diverged: residual {rms:.1f} mm after {it} iterations")
-        res = self._pose(q, rms, err, vis, it, True, "", fresh=True)
-        if commit:
-            self._q, self._fallback = q, res
-        return res
-
-    def _compiled_solve(self, q: np.ndarray, obs: np.ndarray, vis: np.ndarray, plan: _Plan,
-                        max_it: int, commit: bool) -> IKResult:
-        """The rest of ``solve`` in the kernel: the iteration, errors and outputs in one call
-        (the Python path's numbers to about 1e-12; some 25 us less a hand on the EPYC VM).
-        """
         cfg = self.config
-        q, err, rms, finite, it, wrist_p, wrist_q, angles, pos, quat, model_mm = (
-            self._kernel.solve(q, obs, plan.visible, plan.normal, plan.tie_ata, cfg.tolerance_m,
-                               cfg.abduction_flexion_m_per_rad, max_it, self._mirror))
+        if self._kernel is not None:  # iterations, errors and outputs in one call (the Python
+            # path's numbers to about 1e-12; some 25 us less a hand on the EPYC VM)
+            q, err, rms, finite, it, *outputs = self._kernel.solve(
+                q, x[vis], plan.visible, plan.normal, plan.tie_ata, cfg.tolerance_m,
+                cfg.abduction_flexion_m_per_rad, max_it, self._mirror)
+        else:
+            q, e, it = self._iterate(q, x[vis], plan, max_it)
+            err = np.zeros(self._n_markers)
+            err[vis] = np.sqrt((e * e).sum(axis=1)) * 1e3
+            rms = math.sqrt(float((err * err).sum()) / plan.k)
+            finite, outputs = bool(np.isfinite(q).all()), None
         if not (rms <= cfg.diverged_mm and finite):
             if commit:
                 self._q = None
             return self._fail(vis, f"diverged: residual {rms:.1f} mm after {it} iterations")
-        tie = (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
-        res = IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, True, "", tie,
-                       model_mm)
+        if outputs is None:
+            res = self._pose(q, rms, err, vis, it, True, "", fresh=True)
+        else:
+            wrist_p, wrist_q, angles, pos, quat, model_mm = outputs
+            res = IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, True, "",
+                           self._dip_tie(angles), model_mm)
         if commit:
             self._q, self._fallback = q, res
         return res
@@ -417,11 +408,9 @@ class IKSolver:
 
     def _iterate(self, q: np.ndarray, obs: np.ndarray, plan: _Plan,
                  max_it: int) -> tuple[np.ndarray, np.ndarray, int]:
-        """Damped least squares from q; returns q, the final marker errors (K, 3) m, iterations."""
-        if self._kernel is not None:
-            return self._kernel.iterate(q, obs, plan.visible, plan.normal, plan.tie_ata,
-                                        self.config.tolerance_m,
-                                        self.config.abduction_flexion_m_per_rad, max_it)
+        """Damped least squares from q, in Python (the kernel's ``iterate`` compiled); returns q,
+        the final marker errors (K, 3) m, iterations.
+        """
         m, d = self._m, self._d
         fids, mask = plan.frame_ids, plan.mask
         normal, tie_ata = plan.normal, plan.tie_ata
@@ -474,9 +463,12 @@ class IKSolver:
             wrist_p[0] *= -1.0
             wrist_q[1:3] *= -1.0
         angles = q[7:].copy()
-        tie = (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
-        return IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, ok, reason, tie,
-                        model_mm)
+        return IKResult(angles, wrist_p, wrist_q, pos, quat, rms, err, vis, it, ok, reason,
+                        self._dip_tie(angles), model_mm)
+
+    def _dip_tie(self, angles: np.ndarray) -> np.ndarray:
+        """(4,) rad: theta_DIP - 2/3 theta_PIP of each finger whose DIP is tied (0 elsewhere)."""
+        return (angles[self._dip_idx] - DIP_PIP_RATIO * angles[self._pip_idx]) * self._always_tied
 
     def _python_placements(self, q: np.ndarray, wrist_q: np.ndarray,
                            fresh: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
