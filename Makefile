@@ -7,7 +7,8 @@ EXTRAS ?= dev
 .PHONY: demo test install lint proto models figures bench clients
 install: $(VENV)/.installed-$(EXTRAS)
 
-$(VENV)/.installed-$(EXTRAS): pyproject.toml setup.py bridge/ik/_dls_kernel.cpp bridge/tracking/_shape_kernel.cpp
+$(VENV)/.installed-$(EXTRAS): pyproject.toml setup.py bridge/ik/_dls_kernel.cpp bridge/tracking/_shape_kernel.cpp \
+                              bridge/labeling/_view_kernel.cpp bridge/numpy_sum.hpp
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e ".[$(EXTRAS)]"

@@ -12,7 +12,9 @@ still installs and the IK runs in Python, slower, with the same results (``bridg
 ``bridge/tracking/_shape_kernel.cpp`` is the tracker's arithmetic (the gated assignment, the
 learnt shape's statistics and searches, the splitter's anchor distances) on plain arrays; it
 needs only pybind11 and is optional the same way (``bridge.tracking.tracker``,
-``tests/tracking/test_shape_kernel.py``).
+``tests/tracking/test_shape_kernel.py``). ``bridge/labeling/_view_kernel.cpp`` is the labeler's
+per-view arithmetic (PalmP frames, depth images, distances to the predicted markers), the same
+way (``bridge.labeling.image``, ``tests/labeling/test_view_kernel.py``).
 """
 
 from __future__ import annotations
@@ -43,19 +45,23 @@ def kernel_extensions() -> list:
     try:
         from pybind11.setup_helpers import Pybind11Extension
     except ImportError:
-        warnings.warn("pybind11 missing: the IK and shape kernels are not built (both run in "
-                      "Python)", stacklevel=1)
+        warnings.warn("pybind11 missing: the IK, shape and view kernels are not built (all "
+                      "run in Python)", stacklevel=1)
         return []
     # the tracker's shape arithmetic needs nothing but pybind11
     shape = Pybind11Extension("bridge.tracking._shape_kernel",
                               ["bridge/tracking/_shape_kernel.cpp"], cxx_std=17, optional=True,
                               extra_compile_args=NUMPY_ARITHMETIC)
+    # the labeler's per-view arithmetic, likewise
+    view = Pybind11Extension("bridge.labeling._view_kernel",
+                             ["bridge/labeling/_view_kernel.cpp"], cxx_std=17, optional=True,
+                             extra_compile_args=NUMPY_ARITHMETIC)
     include = cmeel_include_dirs()
     if include is None:
         warnings.warn("Pinocchio / Eigen headers (build requirements libpinocchio, cmeel-eigen) "
                       "missing: the IK kernel is not built (the IK runs in Python)", stacklevel=1)
-        return [shape]
-    return [shape, Pybind11Extension(
+        return [shape, view]
+    return [shape, view, Pybind11Extension(
         "bridge.ik._dls_kernel",
         ["bridge/ik/_dls_kernel.cpp"],
         include_dirs=include,

@@ -46,6 +46,7 @@ from . import __version__
 from .cpu_latency import CpuLatencyRequest
 from .errors import HandbridgeError, MalformedFrame, ServiceConfigError
 from .keys import alive_key, last_chunk, markers_key, poses_key, status_key
+from .labeling.image import backend as view_backend
 from .markerset import default_markerset
 from .pipeline import IKFactory, Pipeline, pinocchio_ik_factory
 from .settings import BridgeSettings
@@ -344,7 +345,7 @@ class BridgeService:
             latency_ms_p99=self.latency_ms(99), sources=list(self._sources),
             models=list(self.models), calibration=self.calibration_text(),
             version=__version__, bridge_id=self.settings.bridge_id, ik_backend=self.ik_backend(),
-            shape_backend=shape_backend(self.settings.tracker),
+            shape_backend=shape_backend(self.settings.tracker), view_backend=view_backend(),
             cpu_latency="off" if self.cpu_latency is None else self.cpu_latency.state,
         )
         return out

@@ -70,6 +70,16 @@ def test_the_status_says_where_the_shape_arithmetic_runs():
     assert python.counters_dict()["shape_backend"] == "python"
 
 
+def test_the_status_says_where_the_labelers_views_run(monkeypatch):
+    from bridge.labeling import image
+
+    service = BridgeService(BridgeSettings(), zenoh.Config(), print, warm_up=False)
+    built = "python" if image._view_kernel is None else "compiled"
+    assert service.counters_dict()["view_backend"] == built
+    monkeypatch.setattr(image, "_view_kernel", None)
+    assert service.counters_dict()["view_backend"] == "python"
+
+
 def test_serve_flags_override_the_settings_file(tmp_path):
     from bridge.cli import build_parser
     from bridge.service import settings_from_args

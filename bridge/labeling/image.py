@@ -17,11 +17,23 @@ from typing import NamedTuple
 
 import numpy as np
 
+try:
+    from . import _view_kernel
+except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
+    _view_kernel = None
+
 SIZE = 52
 MARGIN = 0.1
 DEPTH_NEAR, DEPTH_FAR = 1.0, 0.1
 _DISC_OFFSETS = np.array([dy * SIZE + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
 """Flat-index offsets of the 3x3-pixel disc."""
+
+
+def backend() -> str:
+    """Where the labeler's per-view arithmetic runs: "compiled" (``_view_kernel``) or
+    "python" (numpy; the same labels, about 0.3 ms more a CNN call on the development VM).
+    """
+    return "python" if _view_kernel is None else "compiled"
 
 
 class Normalization(NamedTuple):
@@ -41,8 +53,13 @@ class Normalization(NamedTuple):
 
 
 def _local(points: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """Points (B, P, 3) in each frame's coordinates (u, v, d), mm."""
-    return points @ np.swapaxes(frames, 1, 2)
+    """Points (B, P, 3) in each frame's coordinates (u, v, d), mm: each coordinate the sum
+    (x f0 + y f1) + z f2 of elementwise products, not matmul's BLAS (whose order and fused
+    multiply-adds vary with the machine), so that the compiled kernel gives the same bits.
+    """
+    return ((points[..., 0, None] * frames[:, None, :, 0]
+             + points[..., 1, None] * frames[:, None, :, 1])
+            + points[..., 2, None] * frames[:, None, :, 2])
 
 
 def _fit(local: np.ndarray) -> Normalization:
@@ -101,7 +118,20 @@ def render(coords: np.ndarray) -> np.ndarray:
 def depth_images(
     points: np.ndarray, frames: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, Normalization]:
-    """Images (B, 1, SIZE, SIZE), normalized coords (B, P, 3) and the normalization, at once."""
+    """Images (B, 1, SIZE, SIZE), normalized coords (B, P, 3) and the normalization, at once.
+
+    Compiled (``_view_kernel.depth_images``, the same bits) when built; else numpy.
+    """
+    if _view_kernel is None:
+        return _depth_images_numpy(points, frames)
+    imgs, coords, centre, scale, z_near, z_span = _view_kernel.depth_images(points, frames)
+    return imgs, coords, Normalization(centre, scale, z_near, z_span)
+
+
+def _depth_images_numpy(
+    points: np.ndarray, frames: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, Normalization]:
+    """``depth_images`` in numpy (the kernel's reference)."""
     local = _local(points, frames)
     norm = _fit(local)
     coords = _normalized(local, norm)

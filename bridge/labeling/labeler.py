@@ -51,7 +51,7 @@ from ..markerset import MarkerSet, default_markerset
 from . import image
 from .corruption import mirror_x
 from .fusion import View, vote
-from .matching import DEFAULT_GATE_RADII, assign, hand_radius_mm
+from .matching import DEFAULT_GATE_RADII, assign, hand_radius_mm, view_sqdist
 from .model import DEFAULT_MODELS, LabelModel
 from .projection import palm_frames, pca_frames, rpa_frame, sphere_directions, view_frames
 from .shape import ShapePrior
@@ -526,12 +526,10 @@ class Labeler:
         t1 = time.perf_counter_ns()
         pred = self.models[model].predict(imgs)
         t2 = time.perf_counter_ns()
-        scale = norm.mm_per_unit()[:, None]
         remember = model == "pca" and all(len(f) == 1 for f in frames)  # one view a cloud
         world = (image.from_image_frame(pred, fr, norm) if keep_prediction or remember
                  else None)
-        diff = (coords * scale)[:, :, None] - (pred * scale)[:, None]
-        d2 = np.einsum("vpmk,vpmk->vpm", diff, diff)  # (views, points, markers) mm^2
+        d2 = view_sqdist(coords, pred, norm.mm_per_unit())  # (views, points, markers) mm^2
         for v in range(len(fr)):
             c = clouds[owner[v]]
             n = len(c.points)

@@ -12,6 +12,11 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+try:
+    from . import _view_kernel
+except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
+    _view_kernel = None
+
 DEFAULT_GATE_MM = 40.0
 """match()'s gate (the Labeler scales its gate with the hand: DEFAULT_GATE_RADII). Costs are
 capped at the gate, so a prediction farther than this from every point is indifferent
@@ -41,6 +46,28 @@ def hand_radius_mm(points_mm: np.ndarray) -> float:
     return max(float(np.sqrt(np.partition(d2, half)[half])), 1.0)
 
 
+def view_sqdist(coords: np.ndarray, predicted: np.ndarray, mm_per_unit: np.ndarray
+                ) -> np.ndarray:
+    """Squared distances (V, P, M) mm^2 from each view's points to its predicted markers,
+    both in the view's normalized image frame: coords (V, P, 3) float64 (NaN rows for absent
+    points), predicted (V, M, 3) (the network's float32), mm_per_unit (V, 3)
+    (``image.Normalization.mm_per_unit``). Each distance is (dx^2 + dy^2) + dz^2 of the
+    differences in mm, elementwise (not einsum, whose order varies); compiled
+    (``_view_kernel.view_sqdist``, the same bits) when built.
+    """
+    if _view_kernel is not None:
+        return _view_kernel.view_sqdist(coords, predicted, mm_per_unit)
+    return _view_sqdist_numpy(coords, predicted, mm_per_unit)
+
+
+def _view_sqdist_numpy(coords: np.ndarray, predicted: np.ndarray, mm_per_unit: np.ndarray
+                       ) -> np.ndarray:
+    """``view_sqdist`` in numpy (the kernel's reference)."""
+    scale = mm_per_unit[:, None]
+    diff = (coords * scale)[:, :, None] - (predicted * scale)[:, None]
+    return (diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1]) + diff[..., 2] * diff[..., 2]
+
+
 class Match(NamedTuple):
     """labels (N,) int: label per point, -1 unlabeled; cost_mm2: total gated squared distance."""
 
@@ -67,12 +94,26 @@ def match(
 
 def assign(d2: np.ndarray, gate_mm: float = DEFAULT_GATE_MM,
            known: np.ndarray | None = None) -> Match:
-    """match() on precomputed squared distances d2 (N, M) mm^2 from points to predictions."""
-    n = len(d2)
-    labels = np.full(n, -1, dtype=np.int64)
-    if n == 0:
-        return Match(labels, 0.0)
+    """match() on precomputed squared distances d2 (N, M) mm^2 from points to predictions.
+
+    Where every point's cheapest marker is strict and unshared (the markers' cheapest points,
+    with more points than markers), that choice is the one optimal assignment: compiled
+    (``_view_kernel.obvious_assignment``, scipy's answer and its cost to the bit) when built.
+    Otherwise scipy's linear_sum_assignment.
+    """
+    if len(d2) == 0:
+        return Match(np.full(0, -1, dtype=np.int64), 0.0)
     gate2 = gate_mm**2
+    if _view_kernel is not None:
+        obvious = _view_kernel.obvious_assignment(d2, gate2, known)
+        if obvious is not None:
+            return Match(*obvious)
+    return _assign_scipy(d2, gate2, known)
+
+
+def _assign_scipy(d2: np.ndarray, gate2: float, known: np.ndarray | None) -> Match:
+    """``assign`` by scipy's linear_sum_assignment (gate2 mm^2; the kernel's reference)."""
+    labels = np.full(len(d2), -1, dtype=np.int64)
     cost = np.minimum(d2, gate2)
     if known is not None:
         pinned = np.flatnonzero(known >= 0)

@@ -21,6 +21,11 @@ from __future__ import annotations
 
 import numpy as np
 
+try:
+    from . import _view_kernel
+except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
+    _view_kernel = None
+
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Cross product a x b over the last axis (3,), without np.cross's per-call overhead."""
@@ -65,8 +70,18 @@ def palm_frames(
     the triad's points (B, 3, 3) in marker-set triad order.
 
     d = unit((t1 - t0) x (t2 - t0)), negated where flip; u points from the triad centroid to the
-    centroid of the other observed points, projected into the triad plane.
+    centroid of the other observed points, projected into the triad plane. Compiled
+    (``_view_kernel.palm_frames``, the same bits) when built and flip is False.
     """
+    if _view_kernel is not None and not np.ndim(flip) and not flip:
+        return _view_kernel.palm_frames(points, triads)
+    return _palm_frames_numpy(points, triads, flip)
+
+
+def _palm_frames_numpy(
+    points: np.ndarray, triads: np.ndarray, flip: bool | np.ndarray = False
+) -> np.ndarray:
+    """``palm_frames`` in numpy (the kernel's reference)."""
     d = cross(triads[:, 1] - triads[:, 0], triads[:, 2] - triads[:, 0])
     if np.ndim(flip):
         d = np.where(np.asarray(flip)[..., None], -d, d)

@@ -19,32 +19,15 @@
 #include <utility>
 #include <vector>
 
+#include "../numpy_sum.hpp"
+
 namespace py = pybind11;
 using Table = py::array_t<double, py::array::c_style | py::array::forcecast>;
 using Indices = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>;
 
 namespace {
 
-// numpy's pairwise sum of a[0..n) (DOUBLE_pairwise_sum, n <= 128 here)
-double pairwise(const double* a, std::size_t n) {
-  if (n < 8) {
-    double res = 0.0;
-    for (std::size_t i = 0; i < n; ++i) res += a[i];
-    return res;
-  }
-  if (n <= 128) {
-    double r[8];
-    for (int j = 0; j < 8; ++j) r[j] = a[j];
-    std::size_t i = 8;
-    for (; i < n - (n % 8); i += 8)
-      for (int j = 0; j < 8; ++j) r[j] += a[i + j];
-    double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-    for (; i < n; ++i) res += a[i];
-    return res;
-  }
-  const std::size_t half = (n / 2) - (n / 2) % 8;
-  return pairwise(a, half) + pairwise(a + half, n - half);
-}
+using numpy_sum::pairwise;
 
 // numpy's add.reduce of a row
 double row_sum(const std::vector<double>& row) { return pairwise(row.data(), row.size()); }

@@ -1,0 +1,313 @@
+// The labeler's per-view arithmetic (bridge/labeling/image.py, projection.py, matching.py)
+// compiled: the PalmP frames, the depth images with their normalization, the squared
+// distances from a view's points to the markers its network predicts, and their matching
+// where it has one obvious answer. Each function is the
+// numpy one step for step, on a few views of a few dozen points, where numpy's per-call cost
+// was most of a CNN call's time outside the inference (a tracked hand's PalmP relabel
+// 0.77 -> 0.45 ms on the development VM).
+//
+// Units are the Python ones: millimetres in the tracker's right-handed frame (mirrored for a
+// left hand), the image's normalized frame (x, y in [0, 1], depth value in [0.1, 1.0]).
+// Sums follow numpy's order (its sums over an axis of a few dozen points run sequentially,
+// its sums of 3 start from 0), so the results are numpy's to the last bit; build without FMA
+// contraction (setup.py).
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include "../numpy_sum.hpp"
+
+namespace py = pybind11;
+using Doubles = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using Floats = py::array_t<float, py::array::c_style | py::array::forcecast>;
+using Indices = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>;
+
+namespace {
+
+constexpr py::ssize_t kSize = 52;     // image.SIZE
+constexpr double kMargin = 0.1;       // image.MARGIN
+constexpr double kNear = 1.0;         // image.DEPTH_NEAR
+constexpr double kFar = 0.1;          // image.DEPTH_FAR
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kForbidden = 1e12;   // matching._FORBIDDEN
+
+struct Vec {
+  double x, y, z;
+};
+
+Vec sub(Vec a, Vec b) { return {a.x - b.x, a.y - b.y, a.z - b.z}; }
+
+// projection.cross
+Vec cross(Vec a, Vec b) {
+  return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
+
+// numpy's sum of 3 (add.reduce over a last axis of 3: from 0, in order)
+double sum3(double a, double b, double c) { return ((0.0 + a) + b) + c; }
+
+// projection._unit: v / norm(v)
+Vec unit(Vec v) {
+  const double n = std::sqrt(sum3(v.x * v.x, v.y * v.y, v.z * v.z));
+  return {v.x / n, v.y / n, v.z / n};
+}
+
+bool finite(const double* p) {
+  return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
+}
+
+void check_points(const py::buffer_info& b, const char* name) {
+  if (b.ndim != 3 || b.shape[2] != 3)
+    throw std::invalid_argument(std::string(name) + " must have shape (B, P, 3)");
+}
+
+void check_frames(const py::buffer_info& b, py::ssize_t views, const char* name) {
+  if (b.ndim != 3 || b.shape[0] != views || b.shape[1] != 3 || b.shape[2] != 3)
+    throw std::invalid_argument(std::string(name) + " must have shape (B, 3, 3), one a view");
+}
+
+// projection.palm_frames (without flip): frames (B, 3, 3), rows (u, v, d), from the points
+// (B, P, 3) mm (NaN rows absent, the triad included) and the triad's points (B, 3, 3) mm
+Doubles palm_frames(const Doubles& points, const Doubles& triads) {
+  const auto pb = points.request();
+  check_points(pb, "points");
+  const py::ssize_t views = pb.shape[0], n = pb.shape[1];
+  check_frames(triads.request(), views, "triads");
+  const double* p = points.data();
+  const double* t = triads.data();
+  Doubles out({views, py::ssize_t{3}, py::ssize_t{3}});
+  double* f = out.mutable_data();
+  for (py::ssize_t b = 0; b < views; ++b) {
+    const double* tb = t + b * 9;
+    const Vec t0{tb[0], tb[1], tb[2]}, t1{tb[3], tb[4], tb[5]}, t2{tb[6], tb[7], tb[8]};
+    const Vec normal = cross(sub(t1, t0), sub(t2, t0));
+    // the points' sum over the finite rows (numpy: a sum over axis 1, row after row)
+    double sx = 0.0, sy = 0.0, sz = 0.0;
+    py::ssize_t seen = 0;
+    for (py::ssize_t i = 0; i < n; ++i) {
+      const double* q = p + (b * n + i) * 3;
+      if (!finite(q)) {
+        sx += 0.0, sy += 0.0, sz += 0.0;  // numpy adds the zero it put there
+        continue;
+      }
+      sx += q[0], sy += q[1], sz += q[2];
+      ++seen;
+    }
+    const Vec tsum{(t0.x + t1.x) + t2.x, (t0.y + t1.y) + t2.y, (t0.z + t1.z) + t2.z};
+    const Vec centre{tsum.x / 3.0, tsum.y / 3.0, tsum.z / 3.0};
+    const double count = static_cast<double>(std::max<py::ssize_t>(seen - 3, 1));
+    Vec toward{(sx - tsum.x) / count - centre.x, (sy - tsum.y) / count - centre.y,
+               (sz - tsum.z) / count - centre.z};
+    if (seen <= 3) toward = sub(t0, centre);
+    // projection.frame_from_axes(toward, normal)
+    const Vec d = unit(normal);
+    const double along = sum3(toward.x * d.x, toward.y * d.y, toward.z * d.z);
+    const Vec u = unit({toward.x - along * d.x, toward.y - along * d.y, toward.z - along * d.z});
+    const Vec v = cross(d, u);
+    double* fb = f + b * 9;
+    const Vec rows[3] = {u, v, d};
+    for (int r = 0; r < 3; ++r) fb[3 * r] = rows[r].x, fb[3 * r + 1] = rows[r].y,
+                                fb[3 * r + 2] = rows[r].z;
+  }
+  return out;
+}
+
+// image.depth_images: (images (B, 1, SIZE, SIZE) float32, normalized coords (B, P, 3), and
+// the normalization's centre (B, 2) mm, scale (B,) 1/mm, z_near (B,) mm, z_span (B,) mm) of
+// the points (B, P, 3) mm (NaN rows absent) seen through frames (B, 3, 3)
+py::tuple depth_images(const Doubles& points, const Doubles& frames) {
+  const auto pb = points.request();
+  check_points(pb, "points");
+  const py::ssize_t views = pb.shape[0], n = pb.shape[1];
+  check_frames(frames.request(), views, "frames");
+  const double* p = points.data();
+  const double* fr = frames.data();
+  Doubles coords({views, n, py::ssize_t{3}});
+  Doubles centre({views, py::ssize_t{2}});
+  Doubles scale(views), z_near(views), z_span(views);
+  py::array_t<float> images({views, py::ssize_t{1}, kSize, kSize});
+  double* c = coords.mutable_data();
+  float* img = images.mutable_data();
+  std::fill(img, img + views * kSize * kSize, 0.0f);
+  for (py::ssize_t b = 0; b < views; ++b) {
+    const double* f = fr + b * 9;
+    double* cb = c + b * n * 3;
+    // image._local: (x f0 + y f1) + z f2 for each of the frame's rows
+    for (py::ssize_t i = 0; i < n; ++i) {
+      const double* q = p + (b * n + i) * 3;
+      for (int r = 0; r < 3; ++r)
+        cb[3 * i + r] = (q[0] * f[3 * r] + q[1] * f[3 * r + 1]) + q[2] * f[3 * r + 2];
+    }
+    // image._fit: the extent of the rows without NaN (numpy's nanmin / nanmax)
+    double lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      lo[k] = hi[k] = kNaN;
+      for (py::ssize_t i = 0; i < n; ++i) {
+        const double x = cb[3 * i + k];
+        if (std::isnan(x)) continue;
+        if (std::isnan(lo[k]) || x < lo[k]) lo[k] = x;
+        if (std::isnan(hi[k]) || x > hi[k]) hi[k] = x;
+      }
+    }
+    const double ex = hi[0] - lo[0], ey = hi[1] - lo[1];
+    double extent = std::isnan(ex) || std::isnan(ey) ? kNaN : std::max(ex, ey);
+    if (!std::isnan(extent)) extent = std::max(extent, 1.0);
+    const double cx = (lo[0] + hi[0]) / 2.0, cy = (lo[1] + hi[1]) / 2.0;
+    const double s = (1.0 - 2.0 * kMargin) / extent;
+    const double dz = hi[2] - lo[2];
+    const double span = std::isnan(dz) ? kNaN : std::max(dz, 1.0);
+    centre.mutable_data()[2 * b] = cx, centre.mutable_data()[2 * b + 1] = cy;
+    scale.mutable_data()[b] = s, z_near.mutable_data()[b] = lo[2], z_span.mutable_data()[b] = span;
+    // image._normalized, then image.render's 3x3 discs (the nearer value wins)
+    float* ib = img + b * kSize * kSize;
+    for (py::ssize_t i = 0; i < n; ++i) {
+      double* q = cb + 3 * i;
+      q[0] = 0.5 + (q[0] - cx) * s;
+      q[1] = 0.5 + (q[1] - cy) * s;
+      q[2] = kNear - (kNear - kFar) * ((q[2] - lo[2]) / span);
+      if (!finite(q)) continue;
+      // int64 truncation then clipping to [1, SIZE - 2], as numpy (clipped first: the same)
+      const double lim = static_cast<double>(kSize - 2);
+      const auto col = static_cast<py::ssize_t>(std::min(std::max(q[0] * kSize, 1.0), lim));
+      const auto row = static_cast<py::ssize_t>(std::min(std::max(q[1] * kSize, 1.0), lim));
+      const float value = static_cast<float>(q[2]);
+      for (py::ssize_t dy = -1; dy <= 1; ++dy)
+        for (py::ssize_t dx = -1; dx <= 1; ++dx) {
+          float& px = ib[(row + dy) * kSize + col + dx];
+          px = std::max(px, value);
+        }
+    }
+  }
+  return py::make_tuple(images, coords, centre, scale, z_near, z_span);
+}
+
+// matching.view_sqdist: (V, P, M) mm^2 from coords (V, P, 3) to the predicted markers
+// (V, M, 3) float32, both normalized, with mm_per_unit (V, 3)
+Doubles view_sqdist(const Doubles& coords, const Floats& predicted, const Doubles& mm_per_unit) {
+  const auto cb = coords.request();
+  check_points(cb, "coords");
+  const auto pr = predicted.request();
+  check_points(pr, "predicted");
+  const py::ssize_t views = cb.shape[0], n = cb.shape[1], m = pr.shape[1];
+  const auto sb = mm_per_unit.request();
+  if (pr.shape[0] != views || sb.ndim != 2 || sb.shape[0] != views || sb.shape[1] != 3)
+    throw std::invalid_argument("predicted (V, M, 3) and mm_per_unit (V, 3): one a view");
+  const double* c = coords.data();
+  const float* q = predicted.data();
+  const double* s = mm_per_unit.data();
+  Doubles out({views, n, m});
+  double* d2 = out.mutable_data();
+  for (py::ssize_t v = 0; v < views; ++v) {
+    const double* sv = s + 3 * v;
+    for (py::ssize_t i = 0; i < n; ++i) {
+      const double* ci = c + (v * n + i) * 3;
+      const double x = ci[0] * sv[0], y = ci[1] * sv[1], z = ci[2] * sv[2];
+      double* row = d2 + (v * n + i) * m;
+      for (py::ssize_t j = 0; j < m; ++j) {
+        const float* qj = q + (v * m + j) * 3;
+        const double dx = x - static_cast<double>(qj[0]) * sv[0];
+        const double dy = y - static_cast<double>(qj[1]) * sv[1];
+        const double dz = z - static_cast<double>(qj[2]) * sv[2];
+        row[j] = (dx * dx + dy * dy) + dz * dz;
+      }
+    }
+  }
+  return out;
+}
+
+// The strict minimum of n values a stride apart: its index, or -1 when tied
+py::ssize_t strict_min(const double* a, py::ssize_t n, py::ssize_t stride) {
+  py::ssize_t at = -1;
+  double best = std::numeric_limits<double>::infinity(), second = best;
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const double x = a[i * stride];
+    if (x < best) second = best, best = x, at = i;
+    else if (x < second) second = x;
+  }
+  return second > best ? at : -1;
+}
+
+// matching.assign when it has one obvious answer: (labels (N,), cost) of points to markers
+// from the squared distances d2 (N, M) mm^2, the gate gate2 mm^2 and the pinned labels known
+// (N,) (-1 free; None: none), the costs capped and pinned as assign does. When every row's
+// cheapest column is strict and no two rows choose the same one (the columns' choices of
+// rows, with more rows than columns), taking them is the one optimal assignment, the one
+// scipy's linear_sum_assignment returns. Otherwise (a tie, two rows after one column, a NaN)
+// None, and the caller asks scipy.
+std::optional<py::tuple> obvious_assignment(const Doubles& d2, double gate2,
+                                            const std::optional<Indices>& known) {
+  const auto db = d2.request();
+  if (db.ndim != 2) throw std::invalid_argument("d2 must have shape (N, M)");
+  const py::ssize_t n = db.shape[0], m = db.shape[1];
+  const double* d = d2.data();
+  std::vector<double> cost(d, d + n * m);
+  for (double& c : cost) {
+    if (std::isnan(c)) return std::nullopt;
+    c = std::min(c, gate2);
+  }
+  const std::int64_t* pin = nullptr;
+  if (known) {
+    if (known->ndim() != 1 || known->shape(0) != n)
+      throw std::invalid_argument("known must have shape (N,)");
+    pin = known->data();
+    for (py::ssize_t i = 0; i < n; ++i) {
+      if (pin[i] < 0) continue;
+      if (pin[i] >= m) throw std::invalid_argument("a known label beyond the markers");
+      for (py::ssize_t r = 0; r < n; ++r) cost[r * m + pin[i]] = kForbidden;
+    }
+    for (py::ssize_t i = 0; i < n; ++i) {
+      if (pin[i] < 0) continue;
+      std::fill(cost.begin() + i * m, cost.begin() + (i + 1) * m, kForbidden);
+    }
+    for (py::ssize_t i = 0; i < n; ++i)
+      if (pin[i] >= 0) cost[i * m + pin[i]] = 0.0;
+  }
+  // each row's column (n <= m) or each column's row (n > m); none shared
+  std::vector<py::ssize_t> col(n, -1);
+  if (n <= m) {
+    std::vector<char> taken(m, 0);
+    for (py::ssize_t i = 0; i < n; ++i) {
+      const py::ssize_t j = strict_min(cost.data() + i * m, m, 1);
+      if (j < 0 || taken[j]) return std::nullopt;
+      taken[j] = 1, col[i] = j;
+    }
+  } else {
+    for (py::ssize_t j = 0; j < m; ++j) {
+      const py::ssize_t i = strict_min(cost.data() + j, n, m);
+      if (i < 0 || col[i] >= 0) return std::nullopt;
+      col[i] = j;
+    }
+  }
+  Indices labels(n);
+  std::int64_t* out = labels.mutable_data();
+  std::vector<double> chosen;  // in row order, as scipy returns the pairs
+  for (py::ssize_t i = 0; i < n; ++i) {
+    out[i] = -1;
+    const py::ssize_t j = col[i];
+    if (j < 0) continue;
+    chosen.push_back(cost[i * m + j]);
+    if (d[i * m + j] <= gate2 || (pin && pin[i] >= 0)) out[i] = j;
+  }
+  return py::make_tuple(labels, numpy_sum::pairwise(chosen.data(), chosen.size()));
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_view_kernel, m) {
+  m.doc() = "The labeler's per-view arithmetic (bridge.labeling), numpy's to the bit";
+  m.def("palm_frames", &palm_frames, py::arg("points"), py::arg("triads"));
+  m.def("depth_images", &depth_images, py::arg("points"), py::arg("frames"));
+  m.def("view_sqdist", &view_sqdist, py::arg("coords"), py::arg("predicted"),
+        py::arg("mm_per_unit"));
+  m.def("obvious_assignment", &obvious_assignment, py::arg("d2"), py::arg("gate2"),
+        py::arg("known") = py::none());
+}

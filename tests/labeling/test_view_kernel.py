@@ -1,0 +1,200 @@
+"""The compiled per-view arithmetic (bridge/labeling/_view_kernel.cpp): built, numpy's to the
+last bit, and the same labels inside the Labeler on the shipped han2018 User 4 recording.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from bridge.labeling import image, matching, projection
+from bridge.labeling.corruption import mirror_x
+from bridge.labeling.projection import pca_frames, sphere_directions, view_frames
+
+kernel = image._view_kernel
+needs_kernel = pytest.mark.skipif(kernel is None, reason="bridge.labeling._view_kernel not built")
+
+
+def test_the_kernel_is_built_by_the_install():
+    # pip install builds it (setup.py); it is optional (no compiler: numpy, about 0.3 ms more
+    # a CNN call on the development VM), so only CI (.ci/run) insists
+    if kernel is None:
+        message = ("bridge.labeling._view_kernel is missing: reinstall with a C++17 compiler "
+                   "(pip install -e .); the labeler's views run in numpy")
+        if os.environ.get("HANDBRIDGE_REQUIRE_KERNEL") == "1":
+            pytest.fail(message)
+        pytest.skip(message)
+
+
+def _clouds(user4_frames, seed: int, views: int = 12, ghosts: bool = True) -> np.ndarray:
+    """(views, P, 3) mm: User 4 hands turned at random, a few markers hidden (NaN rows) in
+    some, a few ghosts added to others, NaN-padded to one length.
+    """
+    rng = np.random.default_rng(seed)
+    out = np.full((views, 19 + 3, 3), np.nan)
+    for v in range(views):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        pts = user4_frames[rng.integers(len(user4_frames))] @ q.T + rng.normal(0, 300, 3)
+        if v % 3 == 1:
+            pts[rng.choice(19, rng.integers(1, 5), replace=False)] = np.nan
+        if ghosts and v % 3 == 2:
+            pts = np.concatenate([pts, pts[:3] + rng.normal(0, 20, (3, 3))])
+        out[v, : len(pts)] = pts
+    return out
+
+
+def _bitwise(a: np.ndarray, b: np.ndarray) -> None:
+    assert a.shape == b.shape and a.dtype == b.dtype
+    assert np.array_equal(a, b, equal_nan=True)
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(4))
+def test_depth_images_match_numpy_bit_for_bit(user4_frames, seed):
+    pts = _clouds(user4_frames, seed)
+    frames = view_frames(pts, sphere_directions(len(pts)))
+    got_imgs, got_coords, got_norm = image.depth_images(pts, frames)
+    imgs, coords, norm = image._depth_images_numpy(pts, frames)
+    _bitwise(got_imgs, imgs)
+    _bitwise(got_coords, coords)
+    for got, want in zip(got_norm, norm):
+        _bitwise(got, want)
+
+
+@needs_kernel
+def test_depth_images_of_one_view_without_gaps_match_numpy(user4_frames):
+    # the case of a tracked hand's relabel: one cloud, every row finite (numpy's min, not nanmin)
+    pts = user4_frames[7:8]
+    frames = pca_frames(pts)
+    for got, want in zip(image.depth_images(pts, frames)[:2],
+                         image._depth_images_numpy(pts, frames)[:2]):
+        _bitwise(got, want)
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(4))
+def test_palm_frames_match_numpy_bit_for_bit(user4_frames, seed):
+    pts = _clouds(user4_frames, seed)
+    rng = np.random.default_rng(seed)
+    triads = pts[:, :3] + rng.normal(0, 1, (len(pts), 3, 3))  # near the first three points
+    _bitwise(projection.palm_frames(pts, triads), projection._palm_frames_numpy(pts, triads))
+    # three points or fewer: u from the triad alone
+    few = np.full_like(pts[:2], np.nan)
+    few[:, :3] = triads[:2]
+    _bitwise(projection.palm_frames(few, triads[:2]),
+             projection._palm_frames_numpy(few, triads[:2]))
+
+
+@needs_kernel
+def test_palm_frames_with_flip_stay_in_numpy(user4_frames):
+    pts = user4_frames[:3]
+    tri = pts[:, :3]
+    flipped = projection.palm_frames(pts, tri, flip=True)
+    np.testing.assert_array_equal(flipped[:, 2], -projection.palm_frames(pts, tri)[:, 2])
+
+
+@needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_view_sqdist_matches_numpy_bit_for_bit(user4_frames, seed):
+    pts = _clouds(user4_frames, seed)
+    frames = view_frames(pts, sphere_directions(len(pts)))
+    _, coords, norm = image.depth_images(pts, frames)
+    rng = np.random.default_rng(seed)
+    predicted = rng.uniform(0.1, 0.9, (len(pts), 19, 3)).astype(np.float32)
+    scale = norm.mm_per_unit()
+    _bitwise(matching.view_sqdist(coords, predicted, scale),
+             matching._view_sqdist_numpy(coords, predicted, scale))
+
+
+@needs_kernel
+def test_the_kernel_refuses_wrong_shapes():
+    pts = np.zeros((2, 5, 3))
+    with pytest.raises(ValueError, match="one a view"):
+        kernel.depth_images(pts, np.zeros((3, 3, 3)))
+    with pytest.raises(ValueError, match=r"\(B, P, 3\)"):
+        kernel.palm_frames(np.zeros((2, 5)), np.zeros((2, 3, 3)))
+    with pytest.raises(ValueError, match="one a view"):
+        kernel.view_sqdist(pts, np.zeros((1, 19, 3), np.float32), np.ones((2, 3)))
+
+
+@needs_kernel
+def test_labels_agree_with_and_without_the_kernel(labeler, user4_frames, monkeypatch):
+    # every method, tracked-hand relabels (known labels) and left hands included
+    rng = np.random.default_rng(3)
+    cases = []
+    for k in range(0, 600, 60):
+        pts = user4_frames[k][rng.permutation(19)]
+        side = "left" if k < 300 else "right"
+        cases.append((mirror_x(pts) if side == "left" else pts, side))
+
+    def run():
+        out = []
+        for pts, side in cases:
+            for method in ("rpa", "pca", "palmp", "multi"):
+                labeler.rng = np.random.default_rng(0)
+                out.append(labeler.label(pts, method=method, side=side))
+            truth = labeler.label(pts, method="palmp", side=side).labels
+            known = np.where(np.arange(len(pts)) % 2 == 0, truth, -1)
+            out.append(labeler.label(pts, method="palmp", side=side, known=known))
+        return out
+
+    compiled = run()
+    labeler._pca_views.clear()
+    for module in (image, projection, matching):
+        monkeypatch.setattr(module, "_view_kernel", None)
+    python = run()
+    for a, b in zip(compiled, python):
+        np.testing.assert_array_equal(a.labels, b.labels)
+        assert a.cost_mm2 == b.cost_mm2 and a.method == b.method
+
+
+def _distances(rng: np.random.Generator, n: int, m: int) -> np.ndarray:
+    """(n, m) mm^2: points near a shuffled subset of the m markers (or all of them and ghosts
+    anywhere), close (mostly the obvious case) or loosely (mostly not).
+    """
+    markers = rng.uniform(-60, 60, (m, 3))
+    pts = markers[rng.permutation(m)[: min(n, m)]]
+    pts = pts + rng.normal(0, 2 if rng.random() < 0.7 else 30, pts.shape)
+    pts = np.concatenate([pts, rng.uniform(-100, 100, (max(n - m, 0), 3))])
+    return ((pts[:, None] - markers[None]) ** 2).sum(-1)
+
+
+@needs_kernel
+@pytest.mark.parametrize("shape", [(19, 19), (14, 19), (22, 19), (5, 19), (19, 1)])
+def test_obvious_assignments_are_scipys_to_the_bit(shape):
+    rng = np.random.default_rng(sum(shape))
+    answered = 0
+    for trial in range(300):
+        d2 = _distances(rng, *shape)
+        known = None
+        if trial % 2:
+            n, m = shape
+            known = np.full(n, -1)
+            pins = rng.choice(n, min(n, m, rng.integers(1, 4)), replace=False)
+            known[pins] = rng.choice(m, len(pins), replace=False)
+        gate2 = float(rng.choice([40.0, 15.0])) ** 2
+        want = matching._assign_scipy(d2, gate2, known)
+        got = kernel.obvious_assignment(d2, gate2, known)
+        if got is None:
+            continue
+        answered += 1
+        np.testing.assert_array_equal(got[0], want.labels)
+        assert got[1] == want.cost_mm2  # the same sum, in the same order
+    assert answered >= 60  # the shortcut is taken in many of these cases
+
+
+@needs_kernel
+def test_ties_and_shared_choices_go_to_scipy():
+    d2 = np.array([[1.0, 1.0, 9.0], [4.0, 5.0, 6.0]])  # row 0 tied
+    assert kernel.obvious_assignment(d2, 100.0, None) is None
+    d2 = np.array([[1.0, 2.0, 9.0], [1.5, 5.0, 6.0]])  # both rows want column 0
+    assert kernel.obvious_assignment(d2, 100.0, None) is None
+    d2 = np.array([[200.0, 300.0], [1.0, 5.0]])  # row 0 capped at the gate: a tie
+    assert kernel.obvious_assignment(d2, 100.0, None) is None
+    assert kernel.obvious_assignment(np.array([[np.nan, 1.0]]), 100.0, None) is None
+    labels, cost = kernel.obvious_assignment(np.array([[1.0, 2.0], [7.0, 3.0]]), 100.0, None)
+    assert labels.tolist() == [0, 1] and cost == 4.0
+    with pytest.raises(ValueError, match="beyond"):
+        kernel.obvious_assignment(np.ones((2, 2)), 1.0, np.array([5, -1]))
