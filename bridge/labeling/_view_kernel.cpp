@@ -236,60 +236,61 @@ py::ssize_t strict_min(const double* a, py::ssize_t n, py::ssize_t stride) {
   return second > best ? at : -1;
 }
 
-// matching.assign when it has one obvious answer: (labels (N,), cost) of points to markers
-// from the squared distances d2 (N, M) mm^2, the gate gate2 mm^2 and the pinned labels known
-// (N,) (-1 free; None: none), the costs capped and pinned as assign does. When every row's
-// cheapest column is strict and no two rows choose the same one (the columns' choices of
-// rows, with more rows than columns), taking them is the one optimal assignment, the one
-// scipy's linear_sum_assignment returns. Otherwise (a tie, two rows after one column, a NaN)
-// None, and the caller asks scipy.
-std::optional<py::tuple> obvious_assignment(const Doubles& d2, double gate2,
-                                            const std::optional<Indices>& known) {
-  const auto db = d2.request();
-  if (db.ndim != 2) throw std::invalid_argument("d2 must have shape (N, M)");
-  const py::ssize_t n = db.shape[0], m = db.shape[1];
-  const double* d = d2.data();
+// matching.assign's costs (N, M) mm^2 from the squared distances d2 (N, M) mm^2 of points to
+// markers: capped at the gate gate2 mm^2, and the pinned labels known (N,) (-1 free; None:
+// none) forced (their rows and columns forbidden but for their own pair, which costs 0)
+std::vector<double> assign_costs(const double* d, py::ssize_t n, py::ssize_t m, double gate2,
+                                 const std::int64_t* pin) {
   std::vector<double> cost(d, d + n * m);
-  for (double& c : cost) {
-    if (std::isnan(c)) return std::nullopt;
-    c = std::min(c, gate2);
+  for (double& c : cost) c = std::min(c, gate2);  // numpy's minimum: NaN stays NaN
+  if (!pin) return cost;
+  for (py::ssize_t i = 0; i < n; ++i) {
+    if (pin[i] < 0) continue;
+    if (pin[i] >= m) throw std::invalid_argument("a known label beyond the markers");
+    for (py::ssize_t r = 0; r < n; ++r) cost[r * m + pin[i]] = kForbidden;
   }
-  const std::int64_t* pin = nullptr;
-  if (known) {
-    if (known->ndim() != 1 || known->shape(0) != n)
-      throw std::invalid_argument("known must have shape (N,)");
-    pin = known->data();
-    for (py::ssize_t i = 0; i < n; ++i) {
-      if (pin[i] < 0) continue;
-      if (pin[i] >= m) throw std::invalid_argument("a known label beyond the markers");
-      for (py::ssize_t r = 0; r < n; ++r) cost[r * m + pin[i]] = kForbidden;
-    }
-    for (py::ssize_t i = 0; i < n; ++i) {
-      if (pin[i] < 0) continue;
-      std::fill(cost.begin() + i * m, cost.begin() + (i + 1) * m, kForbidden);
-    }
-    for (py::ssize_t i = 0; i < n; ++i)
-      if (pin[i] >= 0) cost[i * m + pin[i]] = 0.0;
-  }
-  // each row's column (n <= m) or each column's row (n > m); none shared
+  for (py::ssize_t i = 0; i < n; ++i)
+    if (pin[i] >= 0) std::fill(cost.begin() + i * m, cost.begin() + (i + 1) * m, kForbidden);
+  for (py::ssize_t i = 0; i < n; ++i)
+    if (pin[i] >= 0) cost[i * m + pin[i]] = 0.0;
+  return cost;
+}
+
+// The assignment's one obvious answer, each row's column (-1 none), or empty: when every
+// row's cheapest column is strict and no two rows choose the same one (the columns' choices
+// of rows, with more rows than columns), taking them is the one optimal assignment, the one
+// scipy's linear_sum_assignment returns. Not with a tie, two rows after one column, a NaN.
+std::vector<py::ssize_t> obvious_columns(const std::vector<double>& cost, py::ssize_t n,
+                                         py::ssize_t m) {
+  for (double c : cost)
+    if (std::isnan(c)) return {};
   std::vector<py::ssize_t> col(n, -1);
   if (n <= m) {
     std::vector<char> taken(m, 0);
     for (py::ssize_t i = 0; i < n; ++i) {
       const py::ssize_t j = strict_min(cost.data() + i * m, m, 1);
-      if (j < 0 || taken[j]) return std::nullopt;
+      if (j < 0 || taken[j]) return {};
       taken[j] = 1, col[i] = j;
     }
   } else {
     for (py::ssize_t j = 0; j < m; ++j) {
       const py::ssize_t i = strict_min(cost.data() + j, n, m);
-      if (i < 0 || col[i] >= 0) return std::nullopt;
+      if (i < 0 || col[i] >= 0) return {};
       col[i] = j;
     }
   }
+  return col;
+}
+
+// matching.assign's labels (N,) and cost (the chosen costs summed in row order, as numpy
+// sums scipy's pairs) given each row's column (-1 none): a pair beyond the gate leaves its
+// point unlabeled, unless pinned
+py::tuple assigned_labels(const double* d, const std::vector<double>& cost, py::ssize_t n,
+                          py::ssize_t m, const std::vector<py::ssize_t>& col, double gate2,
+                          const std::int64_t* pin) {
   Indices labels(n);
   std::int64_t* out = labels.mutable_data();
-  std::vector<double> chosen;  // in row order, as scipy returns the pairs
+  std::vector<double> chosen;
   for (py::ssize_t i = 0; i < n; ++i) {
     out[i] = -1;
     const py::ssize_t j = col[i];
@@ -300,6 +301,45 @@ std::optional<py::tuple> obvious_assignment(const Doubles& d2, double gate2,
   return py::make_tuple(labels, numpy_sum::pairwise(chosen.data(), chosen.size()));
 }
 
+const std::int64_t* pins(const std::optional<Indices>& known, py::ssize_t n) {
+  if (!known) return nullptr;
+  if (known->ndim() != 1 || known->shape(0) != n)
+    throw std::invalid_argument("known must have shape (N,)");
+  return known->data();
+}
+
+// matching.assign up to scipy: (labels (N,), cost) where the assignment has one obvious
+// answer (obvious_columns), else (None, costs (N, M) for scipy's linear_sum_assignment)
+py::tuple assignment(const Doubles& d2, double gate2, const std::optional<Indices>& known) {
+  if (d2.ndim() != 2) throw std::invalid_argument("d2 must have shape (N, M)");
+  const py::ssize_t n = d2.shape(0), m = d2.shape(1);
+  const std::int64_t* pin = pins(known, n);
+  std::vector<double> cost = assign_costs(d2.data(), n, m, gate2, pin);
+  const std::vector<py::ssize_t> col = obvious_columns(cost, n, m);
+  if (!col.empty() || n == 0) return assigned_labels(d2.data(), cost, n, m, col, gate2, pin);
+  Doubles out({n, m});
+  std::copy(cost.begin(), cost.end(), out.mutable_data());
+  return py::make_tuple(py::none(), out);
+}
+
+// matching.assign after scipy: (labels (N,), cost) from scipy's pairs rows, cols
+py::tuple assignment_of(const Doubles& d2, const Doubles& cost, const Indices& rows,
+                        const Indices& cols, double gate2, const std::optional<Indices>& known) {
+  if (d2.ndim() != 2 || cost.ndim() != 2 || cost.shape(0) != d2.shape(0) ||
+      cost.shape(1) != d2.shape(1) || rows.ndim() != 1 || cols.ndim() != 1 ||
+      rows.shape(0) != cols.shape(0))
+    throw std::invalid_argument("d2, cost (N, M) and pairs rows, cols (K,) expected");
+  const py::ssize_t n = d2.shape(0), m = d2.shape(1);
+  std::vector<py::ssize_t> col(n, -1);
+  for (py::ssize_t k = 0; k < rows.shape(0); ++k) {
+    const auto i = rows.data()[k], j = cols.data()[k];
+    if (i < 0 || i >= n || j < 0 || j >= m) throw std::invalid_argument("a pair out of range");
+    col[i] = j;
+  }
+  std::vector<double> c(cost.data(), cost.data() + n * m);
+  return assigned_labels(d2.data(), c, n, m, col, gate2, pins(known, n));
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_view_kernel, m) {
@@ -308,6 +348,8 @@ PYBIND11_MODULE(_view_kernel, m) {
   m.def("depth_images", &depth_images, py::arg("points"), py::arg("frames"));
   m.def("view_sqdist", &view_sqdist, py::arg("coords"), py::arg("predicted"),
         py::arg("mm_per_unit"));
-  m.def("obvious_assignment", &obvious_assignment, py::arg("d2"), py::arg("gate2"),
+  m.def("assignment", &assignment, py::arg("d2"), py::arg("gate2"),
         py::arg("known") = py::none());
+  m.def("assignment_of", &assignment_of, py::arg("d2"), py::arg("cost"), py::arg("rows"),
+        py::arg("cols"), py::arg("gate2"), py::arg("known") = py::none());
 }

@@ -96,19 +96,21 @@ def assign(d2: np.ndarray, gate_mm: float = DEFAULT_GATE_MM,
            known: np.ndarray | None = None) -> Match:
     """match() on precomputed squared distances d2 (N, M) mm^2 from points to predictions.
 
-    Where every point's cheapest marker is strict and unshared (the markers' cheapest points,
-    with more points than markers), that choice is the one optimal assignment: compiled
-    (``_view_kernel.obvious_assignment``, scipy's answer and its cost to the bit) when built.
-    Otherwise scipy's linear_sum_assignment.
+    Compiled when built (``_view_kernel.assignment``, scipy's labels and cost to the bit):
+    where every point's cheapest marker is strict and unshared (the markers' cheapest points,
+    with more points than markers), that choice is the one optimal assignment and scipy is
+    not asked; otherwise only scipy's linear_sum_assignment runs outside the kernel.
     """
     if len(d2) == 0:
         return Match(np.full(0, -1, dtype=np.int64), 0.0)
     gate2 = gate_mm**2
-    if _view_kernel is not None:
-        obvious = _view_kernel.obvious_assignment(d2, gate2, known)
-        if obvious is not None:
-            return Match(*obvious)
-    return _assign_scipy(d2, gate2, known)
+    if _view_kernel is None:
+        return _assign_scipy(d2, gate2, known)
+    labels, cost = _view_kernel.assignment(d2, gate2, known)
+    if labels is None:
+        rows, cols = linear_sum_assignment(cost)
+        labels, cost = _view_kernel.assignment_of(d2, cost, rows, cols, gate2, known)
+    return Match(labels, cost)
 
 
 def _assign_scipy(d2: np.ndarray, gate2: float, known: np.ndarray | None) -> Match:

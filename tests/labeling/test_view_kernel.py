@@ -163,9 +163,9 @@ def _distances(rng: np.random.Generator, n: int, m: int) -> np.ndarray:
 
 @needs_kernel
 @pytest.mark.parametrize("shape", [(19, 19), (14, 19), (22, 19), (5, 19), (19, 1)])
-def test_obvious_assignments_are_scipys_to_the_bit(shape):
+def test_assignments_are_scipys_to_the_bit(shape):
     rng = np.random.default_rng(sum(shape))
-    answered = 0
+    obvious = 0
     for trial in range(300):
         d2 = _distances(rng, *shape)
         known = None
@@ -174,27 +174,28 @@ def test_obvious_assignments_are_scipys_to_the_bit(shape):
             known = np.full(n, -1)
             pins = rng.choice(n, min(n, m, rng.integers(1, 4)), replace=False)
             known[pins] = rng.choice(m, len(pins), replace=False)
-        gate2 = float(rng.choice([40.0, 15.0])) ** 2
-        want = matching._assign_scipy(d2, gate2, known)
-        got = kernel.obvious_assignment(d2, gate2, known)
-        if got is None:
-            continue
-        answered += 1
-        np.testing.assert_array_equal(got[0], want.labels)
-        assert got[1] == want.cost_mm2  # the same sum, in the same order
-    assert answered >= 60  # the shortcut is taken in many of these cases
+        gate_mm = float(rng.choice([40.0, 15.0]))
+        want = matching._assign_scipy(d2, gate_mm**2, known)
+        got = matching.assign(d2, gate_mm, known)
+        np.testing.assert_array_equal(got.labels, want.labels)
+        assert got.cost_mm2 == want.cost_mm2  # the same sum, in the same order
+        obvious += kernel.assignment(d2, gate_mm**2, known)[0] is not None
+    assert 60 <= obvious < 300  # both ways are taken
 
 
 @needs_kernel
 def test_ties_and_shared_choices_go_to_scipy():
-    d2 = np.array([[1.0, 1.0, 9.0], [4.0, 5.0, 6.0]])  # row 0 tied
-    assert kernel.obvious_assignment(d2, 100.0, None) is None
-    d2 = np.array([[1.0, 2.0, 9.0], [1.5, 5.0, 6.0]])  # both rows want column 0
-    assert kernel.obvious_assignment(d2, 100.0, None) is None
-    d2 = np.array([[200.0, 300.0], [1.0, 5.0]])  # row 0 capped at the gate: a tie
-    assert kernel.obvious_assignment(d2, 100.0, None) is None
-    assert kernel.obvious_assignment(np.array([[np.nan, 1.0]]), 100.0, None) is None
-    labels, cost = kernel.obvious_assignment(np.array([[1.0, 2.0], [7.0, 3.0]]), 100.0, None)
+    def answered(d2, gate2=100.0, known=None):
+        return kernel.assignment(np.array(d2), gate2, known)[0] is not None
+
+    assert not answered([[1.0, 1.0, 9.0], [4.0, 5.0, 6.0]])  # row 0 tied
+    assert not answered([[1.0, 2.0, 9.0], [1.5, 5.0, 6.0]])  # both rows want column 0
+    assert not answered([[200.0, 300.0], [1.0, 5.0]])  # row 0 capped at the gate: a tie
+    assert not answered([[np.nan, 1.0]])
+    labels, cost = kernel.assignment(np.array([[1.0, 2.0], [7.0, 3.0]]), 100.0, None)
     assert labels.tolist() == [0, 1] and cost == 4.0
     with pytest.raises(ValueError, match="beyond"):
-        kernel.obvious_assignment(np.ones((2, 2)), 1.0, np.array([5, -1]))
+        kernel.assignment(np.ones((2, 2)), 1.0, np.array([5, -1]))
+    with pytest.raises(ValueError, match="out of range"):
+        kernel.assignment_of(np.ones((2, 2)), np.ones((2, 2)), np.array([0, 2]),
+                             np.array([0, 1]), 1.0)
