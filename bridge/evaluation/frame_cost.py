@@ -4,7 +4,7 @@
 
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
                                            [--ghosts G] [--ghost-life N] [--rate HZ] [--defer]
-                                           [--data DIR ... --calibration FILE]
+                                           [--data DIR ... --calibration FILE] [--repeats R]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
 shipped models and each hand's shipped IK calibration, the way the service's worker does
@@ -16,6 +16,10 @@ times: the same frames, bursts and labels on every run. ``--rate HZ`` replays th
 interpolated to that rate (``ReplayConfig.resample_hz``, as ``handbridge bench --resample``).
 ``--defer`` turns ``TrackerConfig.defer_confirmation`` on: a frame's time then ends with its
 encoding, and the relabels it deferred (``Pipeline.confirm``, run right after) are printed apart.
+
+``--repeats R`` replays R times and keeps, frame by frame, the times of the replay in which
+that frame was fastest (``fastest``): on a busy or throttled machine the medians then show what
+the code costs rather than what the neighbours took.
 
 ``--data`` replays other recordings instead, once each: every pair of files in the folders
 whose names differ only in "left" / "right" (one hand: the right files) through a fresh
@@ -150,6 +154,24 @@ def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[st
             "confirmed": np.array(confirmed)}
 
 
+def fastest(runs: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The replays of ``measure`` with each frame's times from the replay where the whole
+    frame was fastest: a frame's cost without the machine's noise. The replays are
+    deterministic but for the times; ValueError when their labels or CNN calls differ.
+    """
+    first = runs[0]
+    for other in runs[1:]:
+        for key in ("cnn", "correct", "confirmed"):
+            if not np.array_equal(other[key], first[key]):
+                raise ValueError(f"the replays differ in {key!r}: not deterministic")
+    pick = np.argmin(np.stack([run["total"] for run in runs]), axis=0)
+    frames = np.arange(len(pick))
+    out = dict(first)
+    for key in ("total", "ik", "after"):
+        out[key] = np.stack([run[key] for run in runs])[pick, frames]
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring)."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -167,6 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", nargs="+", metavar="DIR",
                    help="replay these folders' left/right recordings instead of the demo's")
     p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
+    p.add_argument("--repeats", type=int, default=1, metavar="R",
+                   help="replay R times and keep each frame's fastest (a noisy machine)")
     args = p.parse_args(argv)
     if args.calibration and not args.data:
         p.error("--calibration goes with --data (the demo uses its own calibrations)")
@@ -176,11 +200,16 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"no {'left/right pairs' if args.hands == 2 else 'right hands'} in "
                     f"{args.data}")
         print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
-        r = measure_recordings(groups, args.calibration, args.occlusion_bursts, args.ghosts,
-                               args.ghost_life, args.rate, args.defer)
+        runs = [measure_recordings(groups, args.calibration, args.occlusion_bursts,
+                                   args.ghosts, args.ghost_life, args.rate, args.defer)
+                for _ in range(max(args.repeats, 1))]
     else:
-        r = measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
-                    args.ghost_life, args.rate, args.defer)
+        runs = [measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
+                        args.ghost_life, args.rate, args.defer)
+                for _ in range(max(args.repeats, 1))]
+    r = fastest(runs)
+    if len(runs) > 1:
+        print(f"each frame's fastest of {len(runs)} replays")
     skip = 10  # the first frames build caches
     for name, sel in (("tracking", ~r["cnn"]), ("with CNN", r["cnn"])):
         sel = sel.copy()

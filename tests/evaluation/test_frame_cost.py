@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from bridge.evaluation.frame_cost import hand_groups, measure, measure_recordings
+import numpy as np
+
+from bridge.evaluation.frame_cost import fastest, hand_groups, measure, measure_recordings
 from bridge.labeling.model import DEFAULT_MODELS
 
 
@@ -36,6 +38,23 @@ def test_deferred_relabels_leave_the_frame_and_run_after_it():
 def test_the_score_is_the_same_on_every_run():
     a, b = measure(40, 2, bursts=True), measure(40, 2, bursts=True)
     assert (a["correct"] == b["correct"]).all() and (a["cnn"] == b["cnn"]).all()
+
+
+def _run(total: list[int], ik: list[int], cnn: list[bool]) -> dict[str, np.ndarray]:
+    n = len(total)
+    return {"total": np.array(total), "ik": np.array(ik), "cnn": np.array(cnn),
+            "correct": np.ones(n, bool), "after": np.zeros(n, int),
+            "confirmed": np.zeros(n, bool)}
+
+
+def test_fastest_keeps_each_frames_times_from_its_fastest_replay():
+    a = _run([10, 50, 30], [1, 5, 3], [True, False, False])
+    b = _run([20, 40, 35], [2, 9, 1], [True, False, False])
+    r = fastest([a, b])
+    assert r["total"].tolist() == [10, 40, 30]
+    assert r["ik"].tolist() == [1, 9, 3]  # the IK part of the same replay, not its own minimum
+    with pytest.raises(ValueError, match="cnn"):
+        fastest([a, _run([1, 1, 1], [0, 0, 0], [False, False, False])])
 
 
 def test_recordings_are_grouped_by_take_with_the_sides_in_order():
