@@ -1,5 +1,6 @@
 // The labeler's per-view arithmetic (bridge/labeling/image.py, projection.py, matching.py)
-// compiled: the PalmP frames, the depth images with their normalization, the squared
+// compiled: the PalmP frames, the PCA and view frames' centring, covariances and skewness
+// signs (their eigenvectors stay numpy's), the depth images with their normalization, the squared
 // distances from a view's points to the markers its network predicts, and their matching
 // where it has one obvious answer. Each function is the
 // numpy one step for step, on a few views of a few dozen points, where numpy's per-call cost
@@ -61,6 +62,15 @@ Vec unit(Vec v) {
   return {v.x / n, v.y / n, v.z / n};
 }
 
+// projection.frame_from_axes: rows (u', v, d') with d' = unit(d), u' = unit(u - (u.d') d'),
+// v = d' x u'
+void frame_from_axes(Vec u, Vec d, Vec rows[3]) {
+  const Vec dn = unit(d);
+  const double along = sum3(u.x * dn.x, u.y * dn.y, u.z * dn.z);
+  const Vec un = unit({u.x - along * dn.x, u.y - along * dn.y, u.z - along * dn.z});
+  rows[0] = un, rows[1] = cross(dn, un), rows[2] = dn;
+}
+
 bool finite(const double* p) {
   return std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]);
 }
@@ -108,15 +118,117 @@ Doubles palm_frames(const Doubles& points, const Doubles& triads) {
     Vec toward{(sx - tsum.x) / count - centre.x, (sy - tsum.y) / count - centre.y,
                (sz - tsum.z) / count - centre.z};
     if (seen <= 3) toward = sub(t0, centre);
-    // projection.frame_from_axes(toward, normal)
-    const Vec d = unit(normal);
-    const double along = sum3(toward.x * d.x, toward.y * d.y, toward.z * d.z);
-    const Vec u = unit({toward.x - along * d.x, toward.y - along * d.y, toward.z - along * d.z});
-    const Vec v = cross(d, u);
+    Vec rows[3];
+    frame_from_axes(toward, normal, rows);
     double* fb = f + b * 9;
-    const Vec rows[3] = {u, v, d};
-    for (int r = 0; r < 3; ++r) fb[3 * r] = rows[r].x, fb[3 * r + 1] = rows[r].y,
-                                fb[3 * r + 2] = rows[r].z;
+    for (int r = 0; r < 3; ++r)
+      fb[3 * r] = rows[r].x, fb[3 * r + 1] = rows[r].y, fb[3 * r + 2] = rows[r].z;
+  }
+  return out;
+}
+
+// projection._centred and _covariances: the points (B, P, 3) mm less their centroid (0 in
+// the non-finite rows), with unit directions (B, 3) projected into the plane normal to each,
+// and the sums (B, 3, 3) mm^2 of their outer products, point after point
+py::tuple centred_covariances(const Doubles& points, const std::optional<Doubles>& directions) {
+  const auto pb = points.request();
+  check_points(pb, "points");
+  const py::ssize_t views = pb.shape[0], n = pb.shape[1];
+  const double* dir = nullptr;
+  if (directions) {
+    if (directions->ndim() != 2 || directions->shape(0) != views || directions->shape(1) != 3)
+      throw std::invalid_argument("directions must have shape (B, 3), one a view");
+    dir = directions->data();
+  }
+  const double* p = points.data();
+  Doubles centred({views, n, py::ssize_t{3}});
+  Doubles cov({views, py::ssize_t{3}, py::ssize_t{3}});
+  double* c = centred.mutable_data();
+  double* k = cov.mutable_data();
+  for (py::ssize_t b = 0; b < views; ++b) {
+    const double* pv = p + b * n * 3;
+    double* cv = c + b * n * 3;
+    double sum[3] = {0.0, 0.0, 0.0};
+    py::ssize_t seen = 0;
+    for (py::ssize_t i = 0; i < n; ++i) {
+      const bool ok = finite(pv + 3 * i);
+      for (int j = 0; j < 3; ++j) sum[j] += ok ? pv[3 * i + j] : 0.0;
+      seen += ok;
+    }
+    const double count = static_cast<double>(seen);
+    for (py::ssize_t i = 0; i < n; ++i) {
+      double* ci = cv + 3 * i;
+      if (!finite(pv + 3 * i)) {
+        ci[0] = ci[1] = ci[2] = 0.0;
+        continue;
+      }
+      for (int j = 0; j < 3; ++j) ci[j] = pv[3 * i + j] - sum[j] / count;
+    }
+    if (dir) {
+      const double* d = dir + 3 * b;
+      for (py::ssize_t i = 0; i < n; ++i) {
+        double* ci = cv + 3 * i;
+        const double along = (ci[0] * d[0] + ci[1] * d[1]) + ci[2] * d[2];
+        for (int j = 0; j < 3; ++j) ci[j] = ci[j] - along * d[j];
+      }
+    }
+    double* kb = k + 9 * b;
+    std::fill(kb, kb + 9, 0.0);
+    for (py::ssize_t i = 0; i < n; ++i)
+      for (int r = 0; r < 3; ++r)
+        for (int q = 0; q < 3; ++q) kb[3 * r + q] += cv[3 * i + r] * cv[3 * i + q];
+  }
+  return py::make_tuple(centred, cov);
+}
+
+// projection._skew_signs of one view: +1 where the centred points c (n, 3) have a
+// non-negative third moment along axis, else -1 (numpy's pairwise sum of the cubes)
+double skew_sign(const double* c, py::ssize_t n, Vec axis, std::vector<double>& cubes) {
+  cubes.resize(n);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const double t = (c[3 * i] * axis.x + c[3 * i + 1] * axis.y) + c[3 * i + 2] * axis.z;
+    cubes[i] = (t * t) * t;
+  }
+  return numpy_sum::pairwise(cubes.data(), cubes.size()) >= 0.0 ? 1.0 : -1.0;
+}
+
+// The frames (B, 3, 3) of projection.pca_frames (directions None: rows u, v, u x v of the
+// eigenvectors vecs (B, 3, 3) of the largest and middle eigenvalues, each signed by its
+// skewness) or projection.view_frames (unit directions d (B, 3): u the signed principal
+// in-plane axis, frame_from_axes(u, d)), from centred_covariances' centred points
+Doubles oriented_frames(const Doubles& centred, const Doubles& vecs,
+                        const std::optional<Doubles>& directions) {
+  const auto cb = centred.request();
+  check_points(cb, "centred");
+  const py::ssize_t views = cb.shape[0], n = cb.shape[1];
+  check_frames(vecs.request(), views, "vecs");
+  if (directions && (directions->ndim() != 2 || directions->shape(0) != views ||
+                     directions->shape(1) != 3))
+    throw std::invalid_argument("directions must have shape (B, 3), one a view");
+  const double* c = centred.data();
+  const double* e = vecs.data();
+  Doubles out({views, py::ssize_t{3}, py::ssize_t{3}});
+  double* f = out.mutable_data();
+  std::vector<double> cubes;
+  for (py::ssize_t b = 0; b < views; ++b) {
+    const double* cv = c + b * n * 3;
+    const double* eb = e + 9 * b;  // eigenvectors in columns, eigenvalues ascending
+    const Vec largest{eb[2], eb[5], eb[8]};
+    const double su = skew_sign(cv, n, largest, cubes);
+    const Vec u{largest.x * su, largest.y * su, largest.z * su};
+    Vec rows[3];
+    if (!directions) {
+      const Vec middle{eb[1], eb[4], eb[7]};
+      const double sv = skew_sign(cv, n, middle, cubes);
+      const Vec v{middle.x * sv, middle.y * sv, middle.z * sv};
+      rows[0] = u, rows[1] = v, rows[2] = cross(u, v);
+    } else {
+      const double* dv = directions->data() + 3 * b;
+      frame_from_axes(u, {dv[0], dv[1], dv[2]}, rows);
+    }
+    double* fb = f + 9 * b;
+    for (int r = 0; r < 3; ++r)
+      fb[3 * r] = rows[r].x, fb[3 * r + 1] = rows[r].y, fb[3 * r + 2] = rows[r].z;
   }
   return out;
 }
@@ -345,6 +457,10 @@ py::tuple assignment_of(const Doubles& d2, const Doubles& cost, const Indices& r
 PYBIND11_MODULE(_view_kernel, m) {
   m.doc() = "The labeler's per-view arithmetic (bridge.labeling), numpy's to the bit";
   m.def("palm_frames", &palm_frames, py::arg("points"), py::arg("triads"));
+  m.def("centred_covariances", &centred_covariances, py::arg("points"),
+        py::arg("directions") = py::none());
+  m.def("oriented_frames", &oriented_frames, py::arg("centred"), py::arg("vecs"),
+        py::arg("directions") = py::none());
   m.def("depth_images", &depth_images, py::arg("points"), py::arg("frames"));
   m.def("view_sqdist", &view_sqdist, py::arg("coords"), py::arg("predicted"),
         py::arg("mm_per_unit"));

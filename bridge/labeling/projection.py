@@ -47,15 +47,62 @@ def frame_from_axes(u: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 
 def pca_frames(points: np.ndarray) -> np.ndarray:
-    """Canonical PCA frames (B, 3, 3) of points (B, P, 3), NaN rows ignored, >= 3 finite each."""
+    """Canonical PCA frames (B, 3, 3) of points (B, P, 3), NaN rows ignored, >= 3 finite each.
+
+    The centring, the covariances and the skewness signs are compiled
+    (``_view_kernel.centred_covariances`` / ``oriented_frames``, the same bits) when built;
+    the eigenvectors are numpy's (LAPACK) either way.
+    """
+    if _view_kernel is None:
+        return _pca_frames_numpy(points)
+    centred, cov = _view_kernel.centred_covariances(points, None)
+    _, vecs = np.linalg.eigh(cov)
+    return _view_kernel.oriented_frames(centred, vecs, None)
+
+
+def _pca_frames_numpy(points: np.ndarray) -> np.ndarray:
+    """``pca_frames`` in numpy (the kernel's reference)."""
+    centred = _centred(points)
+    _, vecs = np.linalg.eigh(_covariances(centred))  # ascending
+    u, v = vecs[..., 2], vecs[..., 1]
+    u = u * _skew_signs(centred, u)[:, None]
+    v = v * _skew_signs(centred, v)[:, None]
+    return np.stack([u, v, cross(u, v)], axis=1)
+
+
+def _centred(points: np.ndarray, directions: np.ndarray | None = None) -> np.ndarray:
+    """Points (B, P, 3) mm minus their centroid, 0 in non-finite rows; with unit directions
+    (B, 3), projected into the plane normal to each.
+    """
     ok = np.isfinite(points).all(axis=-1, keepdims=True)
     n = ok.sum(axis=1, keepdims=True)
-    centred = np.where(ok, points - np.where(ok, points, 0.0).sum(axis=1, keepdims=True) / n, 0.0)
-    _, vecs = np.linalg.eigh(np.einsum("bpi,bpj->bij", centred, centred))  # ascending
-    u, v = vecs[..., 2], vecs[..., 1]
-    u = u * np.where((np.einsum("bpi,bi->bp", centred, u) ** 3).sum(1) >= 0, 1.0, -1.0)[:, None]
-    v = v * np.where((np.einsum("bpi,bi->bp", centred, v) ** 3).sum(1) >= 0, 1.0, -1.0)[:, None]
-    return np.stack([u, v, cross(u, v)], axis=1)
+    c = np.where(ok, points - np.where(ok, points, 0.0).sum(axis=1, keepdims=True) / n, 0.0)
+    if directions is not None:
+        c = c - _dot(c, directions)[..., None] * directions[:, None]
+    return c
+
+
+def _dot(c: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """(B, P): each point of c (B, P, 3) along its batch's axis (B, 3), (x a0 + y a1) + z a2
+    elementwise (not einsum, whose order varies with the machine).
+    """
+    return ((c[..., 0] * axes[:, None, 0] + c[..., 1] * axes[:, None, 1])
+            + c[..., 2] * axes[:, None, 2])
+
+
+def _covariances(c: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) mm^2: the sums over the points of c (B, P, 3) of their outer products, point
+    after point.
+    """
+    return (c[..., :, None] * c[..., None, :]).sum(axis=1)
+
+
+def _skew_signs(c: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """(B,) +1 where the points c (B, P, 3) have a non-negative third moment along their
+    batch's axis (B, 3), else -1 (cubes as products: pow's last bit varies with numpy's SIMD).
+    """
+    p = _dot(c, axes)
+    return np.where((p * p * p).sum(axis=1) >= 0, 1.0, -1.0)
 
 
 def pca_frame(points: np.ndarray) -> np.ndarray:
@@ -121,17 +168,23 @@ def sphere_frames(n: int) -> np.ndarray:
 
 def view_frames(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
     """Frames (B, 3, 3) looking along directions (B, 3) at points (B, P, 3) (NaN padded), with
-    u the principal in-plane axis of the projected points (sign: positive skewness).
+    u the principal in-plane axis of the projected points (sign: positive skewness). Compiled
+    as ``pca_frames`` when built.
     """
     d = _unit(directions)
-    ok = np.isfinite(points).all(axis=-1, keepdims=True)
-    n = ok.sum(axis=1, keepdims=True)
-    c = np.where(ok, points - np.where(ok, points, 0.0).sum(axis=1, keepdims=True) / n, 0.0)
-    c = c - np.einsum("bpi,bi->bp", c, d)[..., None] * d[:, None]  # into the image plane
-    _, vecs = np.linalg.eigh(np.einsum("bpi,bpj->bij", c, c))
+    if _view_kernel is None:
+        return _view_frames_numpy(points, d)
+    centred, cov = _view_kernel.centred_covariances(points, d)
+    _, vecs = np.linalg.eigh(cov)
+    return _view_kernel.oriented_frames(centred, vecs, d)
+
+
+def _view_frames_numpy(points: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """``view_frames`` in numpy for unit directions d (the kernel's reference)."""
+    c = _centred(points, d)  # in the image plane
+    _, vecs = np.linalg.eigh(_covariances(c))
     u = vecs[..., 2]
-    u = u * np.where((np.einsum("bpi,bi->bp", c, u) ** 3).sum(1) >= 0, 1.0, -1.0)[:, None]
-    return frame_from_axes(u, d)
+    return frame_from_axes(u * _skew_signs(c, u)[:, None], d)
 
 
 def random_directions(n: int, rng: np.random.Generator) -> np.ndarray:

@@ -88,6 +88,19 @@ def test_palm_frames_match_numpy_bit_for_bit(user4_frames, seed):
 
 
 @needs_kernel
+@pytest.mark.parametrize("seed", range(4))
+def test_pca_and_view_frames_match_numpy_bit_for_bit(user4_frames, seed):
+    pts = _clouds(user4_frames, seed, views=20)
+    _bitwise(projection.pca_frames(pts), projection._pca_frames_numpy(pts))
+    d = projection._unit(sphere_directions(len(pts)))
+    _bitwise(view_frames(pts, d), projection._view_frames_numpy(pts, d))
+    # one cloud without gaps, as the labeler's PCA view and RPA see it
+    one = user4_frames[seed : seed + 1]
+    _bitwise(projection.pca_frames(one), projection._pca_frames_numpy(one))
+    _bitwise(view_frames(one, d[:1]), projection._view_frames_numpy(one, d[:1]))
+
+
+@needs_kernel
 def test_palm_frames_with_flip_stay_in_numpy(user4_frames):
     pts = user4_frames[:3]
     tri = pts[:, :3]
@@ -117,6 +130,10 @@ def test_the_kernel_refuses_wrong_shapes():
         kernel.palm_frames(np.zeros((2, 5)), np.zeros((2, 3, 3)))
     with pytest.raises(ValueError, match="one a view"):
         kernel.view_sqdist(pts, np.zeros((1, 19, 3), np.float32), np.ones((2, 3)))
+    with pytest.raises(ValueError, match="one a view"):
+        kernel.centred_covariances(pts, np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="one a view"):
+        kernel.oriented_frames(pts, np.zeros((1, 3, 3)))
 
 
 @needs_kernel
