@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import pytest
-
 import numpy as np
+import pytest
 
 from bridge.evaluation.frame_cost import fastest, hand_groups, measure, measure_recordings
 from bridge.labeling.model import DEFAULT_MODELS
