@@ -13,8 +13,9 @@ still installs and the IK runs in Python, slower, with the same results (``bridg
 learnt shape's statistics and searches, the splitter's anchor distances) on plain arrays; it
 needs only pybind11 and is optional the same way (``bridge.tracking.tracker``,
 ``tests/tracking/test_shape_kernel.py``). ``bridge/labeling/_view_kernel.cpp`` is the labeler's
-per-view arithmetic (PalmP frames, depth images, distances to the predicted markers), the same
-way (``bridge.labeling.image``, ``tests/labeling/test_view_kernel.py``).
+per-view arithmetic (PalmP, PCA and view frames but for their eigenvectors, depth images,
+distances to the predicted markers, the matching's costs and its obvious answers), the same way
+(``bridge.labeling.compiled``, ``tests/labeling/test_view_kernel.py``).
 """
 
 from __future__ import annotations

@@ -28,4 +28,7 @@ inline double pairwise(const double* a, std::size_t n) {
   return pairwise(a, half) + pairwise(a + half, n - half);
 }
 
+// numpy's sum of a[0..n): its identity 0.0 plus the pairwise sum (so -0.0 terms sum to 0.0)
+inline double sum(const double* a, std::size_t n) { return 0.0 + pairwise(a, n); }
+
 }  // namespace numpy_sum

@@ -46,7 +46,7 @@ from . import __version__
 from .cpu_latency import CpuLatencyRequest
 from .errors import HandbridgeError, MalformedFrame, ServiceConfigError
 from .keys import alive_key, last_chunk, markers_key, poses_key, status_key
-from .labeling.image import backend as view_backend
+from .labeling.compiled import backend as view_backend
 from .markerset import default_markerset
 from .pipeline import IKFactory, Pipeline, pinocchio_ik_factory
 from .settings import BridgeSettings

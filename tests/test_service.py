@@ -71,12 +71,12 @@ def test_the_status_says_where_the_shape_arithmetic_runs():
 
 
 def test_the_status_says_where_the_labelers_views_run(monkeypatch):
-    from bridge.labeling import image
+    from bridge.labeling import compiled
 
     service = BridgeService(BridgeSettings(), zenoh.Config(), print, warm_up=False)
-    built = "python" if image._view_kernel is None else "compiled"
+    built = "python" if compiled.kernel is None else "compiled"
     assert service.counters_dict()["view_backend"] == built
-    monkeypatch.setattr(image, "_view_kernel", None)
+    monkeypatch.setattr(compiled, "kernel", None)
     assert service.counters_dict()["view_backend"] == "python"
 
 

@@ -192,6 +192,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeats", type=int, default=1, metavar="R",
                    help="replay R times and keep each frame's fastest (a noisy machine)")
     args = p.parse_args(argv)
+    if args.repeats < 1:
+        p.error("--repeats must be at least 1")
     if args.calibration and not args.data:
         p.error("--calibration goes with --data (the demo uses its own calibrations)")
     if args.data:
@@ -202,11 +204,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
         runs = [measure_recordings(groups, args.calibration, args.occlusion_bursts,
                                    args.ghosts, args.ghost_life, args.rate, args.defer)
-                for _ in range(max(args.repeats, 1))]
+                for _ in range(args.repeats)]
     else:
         runs = [measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
                         args.ghost_life, args.rate, args.defer)
-                for _ in range(max(args.repeats, 1))]
+                for _ in range(args.repeats)]
     r = fastest(runs)
     if len(runs) > 1:
         print(f"each frame's fastest of {len(runs)} replays")

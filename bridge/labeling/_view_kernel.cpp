@@ -10,8 +10,10 @@
 // Units are the Python ones: millimetres in the tracker's right-handed frame (mirrored for a
 // left hand), the image's normalized frame (x, y in [0, 1], depth value in [0.1, 1.0]).
 // Sums follow numpy's order (its sums over an axis of a few dozen points run sequentially,
-// its sums of 3 start from 0), so the results are numpy's to the last bit; build without FMA
-// contraction (setup.py).
+// its sums of 3 start from 0), so the results are numpy's to the last bit, but for two
+// things no caller reads: the sign of a zero where +0 and -0 tie for an extent (numpy's min
+// and max keep either), and the payload of a NaN. Build without FMA contraction (setup.py).
+// float64 inputs (float32 network output); the Python callers send other dtypes to numpy.
 
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -80,6 +82,12 @@ void check_points(const py::buffer_info& b, const char* name) {
     throw std::invalid_argument(std::string(name) + " must have shape (B, P, 3)");
 }
 
+// numpy's reductions refuse empty inputs (its min / max have no identity): so do these
+void check_nonempty(const py::buffer_info& b, const char* name) {
+  if (b.shape[0] == 0 || b.shape[1] == 0)
+    throw std::invalid_argument(std::string(name) + ": no views or no points");
+}
+
 void check_frames(const py::buffer_info& b, py::ssize_t views, const char* name) {
   if (b.ndim != 3 || b.shape[0] != views || b.shape[1] != 3 || b.shape[2] != 3)
     throw std::invalid_argument(std::string(name) + " must have shape (B, 3, 3), one a view");
@@ -90,6 +98,7 @@ void check_frames(const py::buffer_info& b, py::ssize_t views, const char* name)
 Doubles palm_frames(const Doubles& points, const Doubles& triads) {
   const auto pb = points.request();
   check_points(pb, "points");
+  check_nonempty(pb, "points");
   const py::ssize_t views = pb.shape[0], n = pb.shape[1];
   check_frames(triads.request(), views, "triads");
   const double* p = points.data();
@@ -133,6 +142,7 @@ Doubles palm_frames(const Doubles& points, const Doubles& triads) {
 py::tuple centred_covariances(const Doubles& points, const std::optional<Doubles>& directions) {
   const auto pb = points.request();
   check_points(pb, "points");
+  check_nonempty(pb, "points");
   const py::ssize_t views = pb.shape[0], n = pb.shape[1];
   const double* dir = nullptr;
   if (directions) {
@@ -189,7 +199,7 @@ double skew_sign(const double* c, py::ssize_t n, Vec axis, std::vector<double>& 
     const double t = (c[3 * i] * axis.x + c[3 * i + 1] * axis.y) + c[3 * i + 2] * axis.z;
     cubes[i] = (t * t) * t;
   }
-  return numpy_sum::pairwise(cubes.data(), cubes.size()) >= 0.0 ? 1.0 : -1.0;
+  return numpy_sum::sum(cubes.data(), cubes.size()) >= 0.0 ? 1.0 : -1.0;
 }
 
 // The frames (B, 3, 3) of projection.pca_frames (directions None: rows u, v, u x v of the
@@ -239,6 +249,7 @@ Doubles oriented_frames(const Doubles& centred, const Doubles& vecs,
 py::tuple depth_images(const Doubles& points, const Doubles& frames) {
   const auto pb = points.request();
   check_points(pb, "points");
+  check_nonempty(pb, "points");
   const py::ssize_t views = pb.shape[0], n = pb.shape[1];
   check_frames(frames.request(), views, "frames");
   const double* p = points.data();
@@ -371,11 +382,12 @@ std::vector<double> assign_costs(const double* d, py::ssize_t n, py::ssize_t m, 
 // The assignment's one obvious answer, each row's column (-1 none), or empty: when every
 // row's cheapest column is strict and no two rows choose the same one (the columns' choices
 // of rows, with more rows than columns), taking them is the one optimal assignment, the one
-// scipy's linear_sum_assignment returns. Not with a tie, two rows after one column, a NaN.
+// scipy's linear_sum_assignment returns. Not with a tie, two rows after one column, or a
+// cost that is not finite (scipy's to judge: it refuses NaN and -inf).
 std::vector<py::ssize_t> obvious_columns(const std::vector<double>& cost, py::ssize_t n,
                                          py::ssize_t m) {
   for (double c : cost)
-    if (std::isnan(c)) return {};
+    if (!std::isfinite(c)) return {};
   std::vector<py::ssize_t> col(n, -1);
   if (n <= m) {
     std::vector<char> taken(m, 0);
@@ -410,7 +422,7 @@ py::tuple assigned_labels(const double* d, const std::vector<double>& cost, py::
     chosen.push_back(cost[i * m + j]);
     if (d[i * m + j] <= gate2 || (pin && pin[i] >= 0)) out[i] = j;
   }
-  return py::make_tuple(labels, numpy_sum::pairwise(chosen.data(), chosen.size()));
+  return py::make_tuple(labels, numpy_sum::sum(chosen.data(), chosen.size()));
 }
 
 const std::int64_t* pins(const std::optional<Indices>& known, py::ssize_t n) {

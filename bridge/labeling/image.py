@@ -17,23 +17,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-try:
-    from . import _view_kernel
-except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
-    _view_kernel = None
+from . import compiled
 
 SIZE = 52
 MARGIN = 0.1
 DEPTH_NEAR, DEPTH_FAR = 1.0, 0.1
 _DISC_OFFSETS = np.array([dy * SIZE + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)])
 """Flat-index offsets of the 3x3-pixel disc."""
-
-
-def backend() -> str:
-    """Where the labeler's per-view arithmetic runs: "compiled" (``_view_kernel``) or
-    "python" (numpy; the same labels, about 0.3 ms more a CNN call on the development VM).
-    """
-    return "python" if _view_kernel is None else "compiled"
 
 
 class Normalization(NamedTuple):
@@ -120,11 +110,11 @@ def depth_images(
 ) -> tuple[np.ndarray, np.ndarray, Normalization]:
     """Images (B, 1, SIZE, SIZE), normalized coords (B, P, 3) and the normalization, at once.
 
-    Compiled (``_view_kernel.depth_images``, the same bits) when built; else numpy.
+    Compiled (``_view_kernel.depth_images``, the same values) when built; else numpy.
     """
-    if _view_kernel is None:
+    if compiled.kernel is None or not compiled.float64(points, frames):
         return _depth_images_numpy(points, frames)
-    imgs, coords, centre, scale, z_near, z_span = _view_kernel.depth_images(points, frames)
+    imgs, coords, centre, scale, z_near, z_span = compiled.kernel.depth_images(points, frames)
     return imgs, coords, Normalization(centre, scale, z_near, z_span)
 
 

@@ -12,10 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-try:
-    from . import _view_kernel
-except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
-    _view_kernel = None
+from . import compiled
 
 DEFAULT_GATE_MM = 40.0
 """match()'s gate (the Labeler scales its gate with the hand: DEFAULT_GATE_RADII). Costs are
@@ -53,10 +50,11 @@ def view_sqdist(coords: np.ndarray, predicted: np.ndarray, mm_per_unit: np.ndarr
     points), predicted (V, M, 3) (the network's float32), mm_per_unit (V, 3)
     (``image.Normalization.mm_per_unit``). Each distance is (dx^2 + dy^2) + dz^2 of the
     differences in mm, elementwise (not einsum, whose order varies); compiled
-    (``_view_kernel.view_sqdist``, the same bits) when built.
+    (``_view_kernel.view_sqdist``, the same values) when built.
     """
-    if _view_kernel is not None:
-        return _view_kernel.view_sqdist(coords, predicted, mm_per_unit)
+    if (compiled.kernel is not None and compiled.float64(coords, mm_per_unit)
+            and getattr(predicted, "dtype", None) == np.float32):
+        return compiled.kernel.view_sqdist(coords, predicted, mm_per_unit)
     return _view_sqdist_numpy(coords, predicted, mm_per_unit)
 
 
@@ -104,12 +102,12 @@ def assign(d2: np.ndarray, gate_mm: float = DEFAULT_GATE_MM,
     if len(d2) == 0:
         return Match(np.full(0, -1, dtype=np.int64), 0.0)
     gate2 = gate_mm**2
-    if _view_kernel is None:
+    if compiled.kernel is None or not compiled.float64(d2):
         return _assign_scipy(d2, gate2, known)
-    labels, cost = _view_kernel.assignment(d2, gate2, known)
+    labels, cost = compiled.kernel.assignment(d2, gate2, known)
     if labels is None:
         rows, cols = linear_sum_assignment(cost)
-        labels, cost = _view_kernel.assignment_of(d2, cost, rows, cols, gate2, known)
+        labels, cost = compiled.kernel.assignment_of(d2, cost, rows, cols, gate2, known)
     return Match(labels, cost)
 
 

@@ -21,10 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-try:
-    from . import _view_kernel
-except ImportError:  # built by pip install; absent in a bare source tree or without a compiler
-    _view_kernel = None
+from . import compiled
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -53,11 +50,11 @@ def pca_frames(points: np.ndarray) -> np.ndarray:
     (``_view_kernel.centred_covariances`` / ``oriented_frames``, the same bits) when built;
     the eigenvectors are numpy's (LAPACK) either way.
     """
-    if _view_kernel is None:
+    if compiled.kernel is None or not compiled.float64(points):
         return _pca_frames_numpy(points)
-    centred, cov = _view_kernel.centred_covariances(points, None)
+    centred, cov = compiled.kernel.centred_covariances(points, None)
     _, vecs = np.linalg.eigh(cov)
-    return _view_kernel.oriented_frames(centred, vecs, None)
+    return compiled.kernel.oriented_frames(centred, vecs, None)
 
 
 def _pca_frames_numpy(points: np.ndarray) -> np.ndarray:
@@ -120,8 +117,9 @@ def palm_frames(
     centroid of the other observed points, projected into the triad plane. Compiled
     (``_view_kernel.palm_frames``, the same bits) when built and flip is False.
     """
-    if _view_kernel is not None and not np.ndim(flip) and not flip:
-        return _view_kernel.palm_frames(points, triads)
+    if (compiled.kernel is not None and compiled.float64(points, triads)
+            and not np.ndim(flip) and not flip):
+        return compiled.kernel.palm_frames(points, triads)
     return _palm_frames_numpy(points, triads, flip)
 
 
@@ -172,11 +170,11 @@ def view_frames(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
     as ``pca_frames`` when built.
     """
     d = _unit(directions)
-    if _view_kernel is None:
+    if compiled.kernel is None or not compiled.float64(points, d):
         return _view_frames_numpy(points, d)
-    centred, cov = _view_kernel.centred_covariances(points, d)
+    centred, cov = compiled.kernel.centred_covariances(points, d)
     _, vecs = np.linalg.eigh(cov)
-    return _view_kernel.oriented_frames(centred, vecs, d)
+    return compiled.kernel.oriented_frames(centred, vecs, d)
 
 
 def _view_frames_numpy(points: np.ndarray, d: np.ndarray) -> np.ndarray:

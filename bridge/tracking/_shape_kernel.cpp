@@ -27,10 +27,8 @@ using Indices = py::array_t<std::int64_t, py::array::c_style | py::array::forcec
 
 namespace {
 
-using numpy_sum::pairwise;
-
 // numpy's add.reduce of a row
-double row_sum(const std::vector<double>& row) { return pairwise(row.data(), row.size()); }
+double row_sum(const std::vector<double>& row) { return numpy_sum::sum(row.data(), row.size()); }
 
 void check_square(const py::buffer_info& b, py::ssize_t k, const char* name) {
   if (b.ndim != 2 || b.shape[0] != k || b.shape[1] != k)

@@ -9,11 +9,12 @@ import os
 import numpy as np
 import pytest
 
-from bridge.labeling import image, matching, projection
+from bridge.labeling import compiled, image, matching, projection
 from bridge.labeling.corruption import mirror_x
+from bridge.labeling.model import DEFAULT_MODELS
 from bridge.labeling.projection import pca_frames, sphere_directions, view_frames
 
-kernel = image._view_kernel
+kernel = compiled.kernel
 needs_kernel = pytest.mark.skipif(kernel is None, reason="bridge.labeling._view_kernel not built")
 
 
@@ -46,8 +47,12 @@ def _clouds(user4_frames, seed: int, views: int = 12, ghosts: bool = True) -> np
 
 
 def _bitwise(a: np.ndarray, b: np.ndarray) -> None:
+    """The same shape, dtype and bits (zeros' signs included; NaN where numpy has NaN)."""
     assert a.shape == b.shape and a.dtype == b.dtype
-    assert np.array_equal(a, b, equal_nan=True)
+    nan = np.isnan(b)
+    assert np.array_equal(np.isnan(a), nan)
+    bits = np.uint32 if a.dtype == np.float32 else np.uint64
+    assert np.array_equal(a[~nan].view(bits), b[~nan].view(bits))
 
 
 @needs_kernel
@@ -157,12 +162,11 @@ def test_labels_agree_with_and_without_the_kernel(labeler, user4_frames, monkeyp
             out.append(labeler.label(pts, method="palmp", side=side, known=known))
         return out
 
-    compiled = run()
+    with_kernel = run()
     labeler._pca_views.clear()
-    for module in (image, projection, matching):
-        monkeypatch.setattr(module, "_view_kernel", None)
+    monkeypatch.setattr(compiled, "kernel", None)
     python = run()
-    for a, b in zip(compiled, python):
+    for a, b in zip(with_kernel, python):
         np.testing.assert_array_equal(a.labels, b.labels)
         assert a.cost_mm2 == b.cost_mm2 and a.method == b.method
 
@@ -201,18 +205,114 @@ def test_assignments_are_scipys_to_the_bit(shape):
 
 
 @needs_kernel
-def test_ties_and_shared_choices_go_to_scipy():
+def test_ties_shared_choices_and_bad_costs_go_to_scipy():
     def answered(d2, gate2=100.0, known=None):
         return kernel.assignment(np.array(d2), gate2, known)[0] is not None
 
-    assert not answered([[1.0, 1.0, 9.0], [4.0, 5.0, 6.0]])  # row 0 tied
+    assert answered([[1.0, 2.0, 9.0], [9.0, 9.0, 2.0]])  # the obvious case
+    assert not answered([[1.0, 1.0, 9.0], [9.0, 9.0, 2.0]])  # row 0 tied, row 1 elsewhere
+    assert not answered([[200.0, 300.0, 400.0], [5.0, 1.0, 9.0]])  # row 0 all at the gate
     assert not answered([[1.0, 2.0, 9.0], [1.5, 5.0, 6.0]])  # both rows want column 0
-    assert not answered([[200.0, 300.0], [1.0, 5.0]])  # row 0 capped at the gate: a tie
+    # more points than markers: each marker's cheapest point, none shared
+    assert answered([[1.0, 9.0], [2.0, 9.0], [9.0, 1.0]])
+    assert not answered([[1.0, 1.5], [2.0, 9.0], [9.0, 9.0]])  # both markers want point 0
     assert not answered([[np.nan, 1.0]])
+    assert not answered([[1.0, 5.0], [7.0, -np.inf]])  # scipy refuses it, and still does
+    with pytest.raises(ValueError):
+        matching.assign(np.array([[1.0, 5.0], [7.0, -np.inf]]), 10.0)
     labels, cost = kernel.assignment(np.array([[1.0, 2.0], [7.0, 3.0]]), 100.0, None)
     assert labels.tolist() == [0, 1] and cost == 4.0
+    # a sum of chosen -0.0 costs is numpy's +0.0
+    d2 = np.full((9, 9), 5.0)
+    np.fill_diagonal(d2, -0.0)
+    got = matching.assign(d2, 10.0)
+    want = matching._assign_scipy(d2, 100.0, None)
+    assert np.signbit(got.cost_mm2) == np.signbit(want.cost_mm2)
     with pytest.raises(ValueError, match="beyond"):
         kernel.assignment(np.ones((2, 2)), 1.0, np.array([5, -1]))
     with pytest.raises(ValueError, match="out of range"):
         kernel.assignment_of(np.ones((2, 2)), np.ones((2, 2)), np.array([0, 2]),
                              np.array([0, 1]), 1.0)
+
+
+@needs_kernel
+def test_empty_inputs_are_refused_like_numpy():
+    with pytest.raises(ValueError):
+        kernel.depth_images(np.zeros((1, 0, 3)), np.eye(3)[None])
+    with pytest.raises(ValueError):
+        kernel.palm_frames(np.zeros((0, 5, 3)), np.zeros((0, 3, 3)))
+    with pytest.raises(ValueError):
+        kernel.centred_covariances(np.zeros((2, 0, 3)))
+
+
+@needs_kernel
+def test_other_dtypes_stay_in_numpy(user4_frames, monkeypatch):
+    # float32 clouds (numpy computes in float32 there): the kernel is not asked
+    calls = []
+    monkeypatch.setattr(compiled, "kernel", _Spy(kernel, calls))
+    pts = user4_frames[:2].astype(np.float32)
+    projection.palm_frames(pts, pts[:, :3])
+    projection.pca_frames(pts)
+    image.depth_images(pts, np.repeat(np.eye(3, dtype=np.float32)[None], 2, axis=0))
+    assert calls == []
+    projection.pca_frames(user4_frames[:2])
+    assert calls == ["centred_covariances", "oriented_frames"]
+
+
+class _Spy:
+    """A stand-in for the kernel module that records which functions are called."""
+
+    def __init__(self, module, calls: list) -> None:
+        self._module, self._calls = module, calls
+
+    def __getattr__(self, name: str):
+        self._calls.append(name)
+        return getattr(self._module, name)
+
+
+def _demo_poses(frames: int) -> list:
+    """The PoseFrames the service's Pipeline publishes for the first frames of the shipped
+    two-hand demo replay with occlusion bursts (shipped models and calibrations).
+    """
+    from bridge.demo_data import demo_calibrations, demo_recordings, demo_sides
+    from bridge.labeling import Labeler
+    from bridge.pipeline import Pipeline, pinocchio_ik_factory
+    from bridge.settings import BridgeSettings
+    from bridge.sources import ReplayConfig, ReplaySource
+
+    sides = demo_sides(2)
+    settings = BridgeSettings(sides=sides, **{f"calibration_{s}": str(p) for s, p
+                                              in demo_calibrations(sides).items()})
+    labeler = Labeler.from_models()
+    pipe = Pipeline(settings, labeler.label, pinocchio_ik_factory(settings),
+                    side_fn=labeler.sides_of)
+    source = ReplaySource.from_paths(demo_recordings(sides),
+                                     ReplayConfig(loop=True, occlusion_bursts=True))
+    out = []
+    for _, raw in zip(range(frames), source):
+        out.append(pipe.process(_raw(raw), 0)[0])
+    return out
+
+
+def _raw(frame):
+    from bridge.wire.convert import decode_marker_frame, encode_marker_frame
+
+    return decode_marker_frame(encode_marker_frame(frame.points_mm, "demo", frame.frame_number,
+                                                   frame.timestamp_ns))
+
+
+@needs_kernel
+@pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
+def test_the_bridge_publishes_the_same_poses_with_and_without_the_kernel(monkeypatch):
+    # 320 frames: both hands found, the fast pinky's relabels at 193-196, the loop's jump at
+    # 300 (both hands found again) and the bursts' reappearing markers
+    with_kernel = _demo_poses(320)
+    monkeypatch.setattr(compiled, "kernel", None)
+    python = _demo_poses(320)
+    for a, b in zip(with_kernel, python, strict=True):
+        for ha, hb in zip(a.hands, b.hands, strict=True):
+            assert (ha.side, ha.state, ha.labeling_method) == (hb.side, hb.state,
+                                                                hb.labeling_method)
+            np.testing.assert_array_equal(ha.marker_valid, hb.marker_valid)
+            _bitwise(ha.marker_positions_m, hb.marker_positions_m)
+            _bitwise(ha.joint_angles_rad, hb.joint_angles_rad)
