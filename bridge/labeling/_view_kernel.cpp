@@ -1,6 +1,7 @@
 // The labeler's per-view arithmetic (bridge/labeling/image.py, projection.py, matching.py)
 // compiled: the PalmP frames, the PCA and view frames' centring, covariances and skewness
-// signs (their eigenvectors stay numpy's), the depth images with their normalization, the squared
+// signs (their eigenvectors stay numpy's), the triad's side errors, the distances to the
+// predicted triad, the hand's radius, the depth images with their normalization, the squared
 // distances from a view's points to the markers its network predicts, and their matching
 // where it has one obvious answer. Each function is the
 // numpy one step for step, on a few views of a few dozen points, where numpy's per-call cost
@@ -243,6 +244,87 @@ Doubles oriented_frames(const Doubles& centred, const Doubles& vecs,
   return out;
 }
 
+// triad.triangle_errors: (T,) the worst side error (mm) of each triangle (T, 3, 3) mm (sides
+// p0-p1, p1-p2, p0-p2) against the template (3,) mm at the least-squares scale clipped to
+// [lo, hi] (numpy's clip and max: a NaN stays NaN)
+Doubles triangle_errors(const Doubles& triangles, const Doubles& tmpl, double lo, double hi) {
+  const auto tb = triangles.request();
+  if (tb.ndim != 3 || tb.shape[1] != 3 || tb.shape[2] != 3)
+    throw std::invalid_argument("triangles must have shape (T, 3, 3)");
+  if (tmpl.ndim() != 1 || tmpl.shape(0) != 3)
+    throw std::invalid_argument("the template must have shape (3,)");
+  const py::ssize_t n = tb.shape[0];
+  const double* p = triangles.data();
+  const double t[3] = {tmpl.data()[0], tmpl.data()[1], tmpl.data()[2]};
+  const double tt = (t[0] * t[0] + t[1] * t[1]) + t[2] * t[2];
+  Doubles out(n);
+  double* err = out.mutable_data();
+  constexpr int kFrom[3] = {0, 1, 0}, kTo[3] = {1, 2, 2};
+  for (py::ssize_t k = 0; k < n; ++k) {
+    const double* q = p + 9 * k;
+    double e[3];
+    for (int s = 0; s < 3; ++s) {
+      const double* a = q + 3 * kFrom[s];
+      const double* b = q + 3 * kTo[s];
+      const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+      e[s] = std::sqrt((dx * dx + dy * dy) + dz * dz);
+    }
+    double scale = ((e[0] * t[0] + e[1] * t[1]) + e[2] * t[2]) / tt;
+    if (!std::isnan(scale)) scale = std::min(std::max(scale, lo), hi);
+    double worst = -std::numeric_limits<double>::infinity();
+    for (int s = 0; s < 3; ++s) {
+      const double x = std::fabs(e[s] - scale * t[s]);
+      if (std::isnan(x) || std::isnan(worst)) worst = kNaN;
+      else worst = std::max(worst, x);
+    }
+    err[k] = worst;
+  }
+  return out;
+}
+
+// matching.distances_mm: (T, N) mm from targets (T, 3) mm to points (N, 3) mm
+Doubles distances_mm(const Doubles& targets, const Doubles& points) {
+  if (targets.ndim() != 2 || targets.shape(1) != 3 || points.ndim() != 2 ||
+      points.shape(1) != 3)
+    throw std::invalid_argument("targets (T, 3) and points (N, 3) expected");
+  const py::ssize_t nt = targets.shape(0), np_ = points.shape(0);
+  const double* a = targets.data();
+  const double* b = points.data();
+  Doubles out({nt, np_});
+  double* d = out.mutable_data();
+  for (py::ssize_t i = 0; i < nt; ++i)
+    for (py::ssize_t j = 0; j < np_; ++j) {
+      const double dx = b[3 * j] - a[3 * i], dy = b[3 * j + 1] - a[3 * i + 1],
+                   dz = b[3 * j + 2] - a[3 * i + 2];
+      d[i * np_ + j] = std::sqrt((dx * dx + dy * dy) + dz * dz);
+    }
+  return out;
+}
+
+// matching.hand_radius_mm of finite points (N, 3) mm, N >= 1: the upper median of their
+// squared distances to the coordinate-wise upper median, its root, at least 1 mm
+double hand_radius_mm(const Doubles& points) {
+  if (points.ndim() != 2 || points.shape(1) != 3 || points.shape(0) == 0)
+    throw std::invalid_argument("points must have shape (N, 3), N >= 1");
+  const py::ssize_t n = points.shape(0), half = n / 2;
+  const double* p = points.data();
+  double median[3];
+  std::vector<double> column(n);
+  for (int k = 0; k < 3; ++k) {
+    for (py::ssize_t i = 0; i < n; ++i) column[i] = p[3 * i + k];
+    std::nth_element(column.begin(), column.begin() + half, column.end());
+    median[k] = column[half];
+  }
+  std::vector<double> d2(n);
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const double dx = p[3 * i] - median[0], dy = p[3 * i + 1] - median[1],
+                 dz = p[3 * i + 2] - median[2];
+    d2[i] = (dx * dx + dy * dy) + dz * dz;
+  }
+  std::nth_element(d2.begin(), d2.begin() + half, d2.end());
+  return std::max(std::sqrt(d2[half]), 1.0);
+}
+
 // image.depth_images: (images (B, 1, SIZE, SIZE) float32, normalized coords (B, P, 3), and
 // the normalization's centre (B, 2) mm, scale (B,) 1/mm, z_near (B,) mm, z_span (B,) mm) of
 // the points (B, P, 3) mm (NaN rows absent) seen through frames (B, 3, 3)
@@ -474,6 +556,10 @@ PYBIND11_MODULE(_view_kernel, m) {
   m.def("oriented_frames", &oriented_frames, py::arg("centred"), py::arg("vecs"),
         py::arg("directions") = py::none());
   m.def("depth_images", &depth_images, py::arg("points"), py::arg("frames"));
+  m.def("triangle_errors", &triangle_errors, py::arg("triangles"), py::arg("template"),
+        py::arg("lo"), py::arg("hi"));
+  m.def("distances_mm", &distances_mm, py::arg("targets"), py::arg("points"));
+  m.def("hand_radius_mm", &hand_radius_mm, py::arg("points"));
   m.def("view_sqdist", &view_sqdist, py::arg("coords"), py::arg("predicted"),
         py::arg("mm_per_unit"));
   m.def("assignment", &assignment, py::arg("d2"), py::arg("gate2"),

@@ -51,11 +51,11 @@ from ..markerset import MarkerSet, default_markerset
 from . import image
 from .corruption import mirror_x
 from .fusion import View, vote
-from .matching import DEFAULT_GATE_RADII, assign, hand_radius_mm, view_sqdist
+from .matching import DEFAULT_GATE_RADII, assign, distances_mm, hand_radius_mm, view_sqdist
 from .model import DEFAULT_MODELS, LabelModel
 from .projection import palm_frames, pca_frames, rpa_frame, sphere_directions, view_frames
 from .shape import ShapePrior
-from .triad import DEFAULT_TOL_MM, find_triads
+from .triad import DEFAULT_TOL_MM, find_triads, triangle_errors
 
 METHODS = ("rpa", "pca", "palmp", "multi")
 MIN_POINTS = 4
@@ -413,8 +413,7 @@ class Labeler:
         """(3, n) mm from where the PCA view predicts each triad marker to every point."""
         if c.predicted is None or len(c.points) < 3:
             return None
-        diff = c.points[None] - c.predicted[list(tri), None]
-        return np.sqrt(np.einsum("tnk,tnk->tn", diff, diff))
+        return distances_mm(c.predicted[list(tri)], c.points)
 
     def _triad_indices(self, c: _Cloud, d: np.ndarray | None) -> list[tuple[int, ...]]:
         """Point indices of triads among the points (see _triad_hypotheses); d: the
@@ -475,12 +474,9 @@ class Labeler:
 
     def _triad_errors(self, p: np.ndarray) -> np.ndarray:
         """(T,) worst side-length errors (mm) of triangles p (T, 3, 3), each at its best scale
-        (0.75-1.35) of the triad's sides.
+        (0.75-1.35) of the triad's sides (``triad.triangle_errors``).
         """
-        sides = np.asarray(self.triad_sides_mm)
-        e = np.sqrt(((p[:, [0, 1, 0]] - p[:, [1, 2, 2]]) ** 2).sum(axis=2))  # (T, 3)
-        s = np.clip(e @ sides / float(sides @ sides), 0.75, 1.35)
-        return np.abs(e - s[:, None] * sides).max(axis=1)
+        return triangle_errors(p, self.triad_sides_mm)
 
     def _remember_pca(self, c: _Cloud, view: View, predicted: np.ndarray) -> None:
         """Keep c's PCA view (no known labels) for a PalmP search on the same points: the

@@ -37,10 +37,34 @@ def hand_radius_mm(points_mm: np.ndarray) -> float:
     """
     if len(points_mm) == 0:
         return 1.0
+    if (compiled.kernel is not None and compiled.float64(points_mm)
+            and np.isfinite(points_mm).all()):
+        return compiled.kernel.hand_radius_mm(points_mm)
+    return _hand_radius_numpy(points_mm)
+
+
+def _hand_radius_numpy(points_mm: np.ndarray) -> float:
+    """``hand_radius_mm`` in numpy, N >= 1 (the kernel's reference)."""
     half = len(points_mm) // 2
-    diff = points_mm - np.sort(points_mm, axis=0)[half]
-    d2 = np.einsum("ij,ij->i", diff, diff)
+    d = points_mm - np.sort(points_mm, axis=0)[half]
+    d2 = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2]  # elementwise, as the kernel
     return max(float(np.sqrt(np.partition(d2, half)[half])), 1.0)
+
+
+def distances_mm(targets_mm: np.ndarray, points_mm: np.ndarray) -> np.ndarray:
+    """(T, N) mm from each target (T, 3) mm to each point (N, 3) mm; sqrt((dx^2 + dy^2) +
+    dz^2) elementwise (not einsum). Compiled (``_view_kernel.distances_mm``, the same bits)
+    when built.
+    """
+    if compiled.kernel is not None and compiled.float64(targets_mm, points_mm):
+        return compiled.kernel.distances_mm(targets_mm, points_mm)
+    return _distances_numpy(targets_mm, points_mm)
+
+
+def _distances_numpy(targets_mm: np.ndarray, points_mm: np.ndarray) -> np.ndarray:
+    """``distances_mm`` in numpy (the kernel's reference)."""
+    d = points_mm[None] - targets_mm[:, None]
+    return np.sqrt((d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2])
 
 
 def view_sqdist(coords: np.ndarray, predicted: np.ndarray, mm_per_unit: np.ndarray

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import TriadNotFound
+from . import compiled
 
 DEFAULT_TOL_MM = 7.5
 """3 sigma of the per-frame side-length noise seen in han2018 (about 2.5 mm)."""
@@ -69,14 +70,47 @@ def _scored(points, sides_mm, tol_mm, scale_range):
     roles = tri[:, _PERMS]  # (T, 6, 3): vertex roles (a, b, c) for each permutation
     a, b, c = roles[..., 0], roles[..., 1], roles[..., 2]
     sides = np.stack([d[a, b], d[b, c], d[a, c]], axis=-1)  # (T, 6, 3)
-    scale = np.clip((sides @ t) / (t @ t), *scale_range)
-    err = np.abs(sides - scale[..., None] * t).max(axis=-1)
+    err, scale = side_errors(sides, t, scale_range)
     best = err.argmin(axis=1)
     rows = np.arange(len(tri))
     err, scale, roles = err[rows, best], scale[rows, best], roles[rows, best]
     keep = np.flatnonzero(err <= tol_mm)
     keep = keep[np.argsort(err[keep])]
     return finite[roles[keep]], err[keep], scale[keep]
+
+
+def side_errors(sides: np.ndarray, template: np.ndarray,
+                scale_range: tuple[float, float] = DEFAULT_SCALE_RANGE
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(worst side error (...) mm, scale (...)) of triangles with side lengths sides (..., 3)
+    mm against the template's (3,) mm at the least-squares scale clipped to scale_range. Sums
+    written elementwise (matmul's last bits vary with the machine), as the compiled kernel.
+    """
+    t0, t1, t2 = (float(x) for x in template)
+    fit = (sides[..., 0] * t0 + sides[..., 1] * t1) + sides[..., 2] * t2
+    scale = np.clip(fit / ((t0 * t0 + t1 * t1) + t2 * t2), *scale_range)
+    return np.abs(sides - scale[..., None] * np.asarray(template)).max(axis=-1), scale
+
+
+def triangle_errors(triangles: np.ndarray, template: tuple[float, float, float],
+                    scale_range: tuple[float, float] = DEFAULT_SCALE_RANGE) -> np.ndarray:
+    """(T,) worst side errors (mm) of triangles (T, 3, 3) mm (points in template order: sides
+    p0-p1, p1-p2, p0-p2) against the template (``side_errors``). Compiled
+    (``_view_kernel.triangle_errors``, the same bits) when built.
+    """
+    if compiled.kernel is not None and compiled.float64(triangles):
+        return compiled.kernel.triangle_errors(triangles, np.asarray(template, dtype=np.float64),
+                                               *scale_range)
+    return _triangle_errors_numpy(triangles, template, scale_range)
+
+
+def _triangle_errors_numpy(triangles: np.ndarray, template: tuple[float, float, float],
+                           scale_range: tuple[float, float] = DEFAULT_SCALE_RANGE
+                           ) -> np.ndarray:
+    """``triangle_errors`` in numpy (the kernel's reference)."""
+    d = triangles[:, [0, 1, 0]] - triangles[:, [1, 2, 2]]
+    sides = np.sqrt((d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2])
+    return side_errors(sides, np.asarray(template, dtype=np.float64), scale_range)[0]
 
 
 def triad_candidates(

@@ -9,7 +9,7 @@ import os
 import numpy as np
 import pytest
 
-from bridge.labeling import compiled, image, matching, projection
+from bridge.labeling import compiled, image, matching, projection, triad
 from bridge.labeling.corruption import mirror_x
 from bridge.labeling.model import DEFAULT_MODELS
 from bridge.labeling.projection import pca_frames, sphere_directions, view_frames
@@ -106,6 +106,25 @@ def test_pca_and_view_frames_match_numpy_bit_for_bit(user4_frames, seed):
 
 
 @needs_kernel
+@pytest.mark.parametrize("seed", range(3))
+def test_triad_arithmetic_and_hand_radius_match_numpy_bit_for_bit(user4_frames, seed):
+    rng = np.random.default_rng(seed)
+    pts = _clouds(user4_frames, seed)
+    tris = pts[:, rng.permutation(19)[:3]] + rng.normal(0, 5, (len(pts), 3, 3))
+    tris[0, 1] = np.nan  # a NaN stays NaN
+    tris[1, 2] = tris[1, 0]  # a degenerate triangle
+    sides = (45.0, 52.5, 33.0)
+    _bitwise(triad.triangle_errors(tris, sides), triad._triangle_errors_numpy(tris, sides))
+    targets = tris[2]
+    for cloud in pts[:6]:
+        seen = cloud[np.isfinite(cloud).all(axis=1)]
+        _bitwise(matching.distances_mm(targets, seen), matching._distances_numpy(targets, seen))
+        for n in (len(seen), len(seen) - 1, 1, 2):  # odd and even counts: upper medians
+            got, want = matching.hand_radius_mm(seen[:n]), matching._hand_radius_numpy(seen[:n])
+            assert np.float64(got).view(np.uint64) == np.float64(want).view(np.uint64)
+
+
+@needs_kernel
 def test_palm_frames_with_flip_stay_in_numpy(user4_frames):
     pts = user4_frames[:3]
     tri = pts[:, :3]
@@ -139,6 +158,10 @@ def test_the_kernel_refuses_wrong_shapes():
         kernel.centred_covariances(pts, np.zeros((3, 3)))
     with pytest.raises(ValueError, match="one a view"):
         kernel.oriented_frames(pts, np.zeros((1, 3, 3)))
+    with pytest.raises(ValueError, match=r"\(T, 3, 3\)"):
+        kernel.triangle_errors(np.zeros((2, 3)), np.ones(3), 0.75, 1.35)
+    with pytest.raises(ValueError, match="N >= 1"):
+        kernel.hand_radius_mm(np.zeros((0, 3)))
 
 
 @needs_kernel
