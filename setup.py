@@ -14,7 +14,8 @@ learnt shape's statistics and searches, the splitter's anchor distances) on plai
 needs only pybind11 and is optional the same way (``bridge.tracking.tracker``,
 ``tests/tracking/test_shape_kernel.py``). ``bridge/labeling/_view_kernel.cpp`` is the labeler's
 per-view arithmetic (PalmP, PCA and view frames but for their eigenvectors, depth images,
-distances to the predicted markers, the matching's costs and its obvious answers), the same way
+distances to the predicted markers, the matching's costs and its obvious answers, the triad's
+side errors, the hand's radius), the same way
 (``bridge.labeling.compiled``, ``tests/labeling/test_view_kernel.py``).
 """
 

@@ -1,4 +1,5 @@
-// The labeler's per-view arithmetic (bridge/labeling/image.py, projection.py, matching.py)
+// The labeler's per-view arithmetic (bridge/labeling/image.py, projection.py, matching.py,
+// triad.py)
 // compiled: the PalmP frames, the PCA and view frames' centring, covariances and skewness
 // signs (their eigenvectors stay numpy's), the triad's side errors, the distances to the
 // predicted triad, the hand's radius, the depth images with their normalization, the squared

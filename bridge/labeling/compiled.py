@@ -1,9 +1,10 @@
 """The labeler's compiled per-view arithmetic (``_view_kernel.cpp``, built by pip install).
 
 ``kernel`` is the extension module, or None where it was not built (a bare source tree, no
-compiler): then image.py, projection.py and matching.py run their numpy references, with the
-same results. The kernel is used only for the dtypes the labeler passes (float64 points and
-frames, float32 network output); anything else goes to numpy.
+compiler): then image.py, projection.py, matching.py and triad.py run their numpy references,
+with the same results (on C-ordered arrays, as the kernel reads them). The kernel is used
+only for the dtypes the labeler passes (float64 points and frames, float32 network output);
+anything else goes to numpy.
 """
 
 from __future__ import annotations

@@ -58,8 +58,10 @@ def pca_frames(points: np.ndarray) -> np.ndarray:
 
 
 def _pca_frames_numpy(points: np.ndarray) -> np.ndarray:
-    """``pca_frames`` in numpy (the kernel's reference)."""
-    centred = _centred(points)
+    """``pca_frames`` in numpy (the kernel's reference; on a C-ordered copy, as the kernel
+    sees it: numpy's sums over an axis follow the memory layout).
+    """
+    centred = _centred(np.ascontiguousarray(points))
     _, vecs = np.linalg.eigh(_covariances(centred))  # ascending
     u, v = vecs[..., 2], vecs[..., 1]
     u = u * _skew_signs(centred, u)[:, None]
@@ -126,7 +128,10 @@ def palm_frames(
 def _palm_frames_numpy(
     points: np.ndarray, triads: np.ndarray, flip: bool | np.ndarray = False
 ) -> np.ndarray:
-    """``palm_frames`` in numpy (the kernel's reference)."""
+    """``palm_frames`` in numpy (the kernel's reference; on C-ordered copies, as
+    ``_pca_frames_numpy``).
+    """
+    points, triads = np.ascontiguousarray(points), np.ascontiguousarray(triads)
     d = cross(triads[:, 1] - triads[:, 0], triads[:, 2] - triads[:, 0])
     if np.ndim(flip):
         d = np.where(np.asarray(flip)[..., None], -d, d)
@@ -178,8 +183,10 @@ def view_frames(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
 
 
 def _view_frames_numpy(points: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """``view_frames`` in numpy for unit directions d (the kernel's reference)."""
-    c = _centred(points, d)  # in the image plane
+    """``view_frames`` in numpy for unit directions d (the kernel's reference; on a C-ordered
+    copy, as ``_pca_frames_numpy``).
+    """
+    c = _centred(np.ascontiguousarray(points), d)  # in the image plane
     _, vecs = np.linalg.eigh(_covariances(c))
     u = vecs[..., 2]
     return frame_from_axes(u * _skew_signs(c, u)[:, None], d)

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import TriadNotFound
 from . import compiled
+from .matching import distances_mm
 
 DEFAULT_TOL_MM = 7.5
 """3 sigma of the per-frame side-length noise seen in han2018 (about 2.5 mm)."""
@@ -63,8 +64,7 @@ def _scored(points, sides_mm, tol_mm, scale_range):
     finite = np.flatnonzero(np.isfinite(points).all(axis=1))
     p = points[finite]
     t = np.asarray(sides_mm, dtype=np.float64)
-    diff = p[:, None] - p[None]
-    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    d = distances_mm(p, p)
     lo, hi = t.min() * scale_range[0] - tol_mm, t.max() * scale_range[1] + tol_mm
     tri = _triangles((d > lo) & (d < hi))
     roles = tri[:, _PERMS]  # (T, 6, 3): vertex roles (a, b, c) for each permutation

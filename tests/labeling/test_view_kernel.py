@@ -97,12 +97,28 @@ def test_palm_frames_match_numpy_bit_for_bit(user4_frames, seed):
 def test_pca_and_view_frames_match_numpy_bit_for_bit(user4_frames, seed):
     pts = _clouds(user4_frames, seed, views=20)
     _bitwise(projection.pca_frames(pts), projection._pca_frames_numpy(pts))
-    d = projection._unit(sphere_directions(len(pts)))
-    _bitwise(view_frames(pts, d), projection._view_frames_numpy(pts, d))
+    d = sphere_directions(len(pts)) * 1.5  # view_frames makes them unit
+    _bitwise(view_frames(pts, d), projection._view_frames_numpy(pts, projection._unit(d)))
     # one cloud without gaps, as the labeler's PCA view and RPA see it
     one = user4_frames[seed : seed + 1]
     _bitwise(projection.pca_frames(one), projection._pca_frames_numpy(one))
-    _bitwise(view_frames(one, d[:1]), projection._view_frames_numpy(one, d[:1]))
+    _bitwise(view_frames(one, d[:1]), projection._view_frames_numpy(one, projection._unit(d[:1])))
+    # other layouts: the kernel reads a C-ordered copy, and so does the reference
+    fortran = np.asfortranarray(user4_frames[:1])
+    _bitwise(projection.pca_frames(fortran), projection._pca_frames_numpy(fortran))
+
+
+@needs_kernel
+def test_skewness_signs_sum_the_cubes_in_numpys_order():
+    # symmetric clouds: the third moments are sums of cancelling cubes, so the sign depends
+    # on the order of the sum (numpy's pairwise one)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        h = rng.integers(-3, 4, (2, 4, 3)) * 0.1
+        pts = np.concatenate([h, -h], axis=1)  # (2, 8, 3)
+        _bitwise(projection.pca_frames(pts), projection._pca_frames_numpy(pts))
+        d = rng.normal(size=(2, 3))
+        _bitwise(view_frames(pts, d), projection._view_frames_numpy(pts, projection._unit(d)))
 
 
 @needs_kernel
@@ -162,6 +178,10 @@ def test_the_kernel_refuses_wrong_shapes():
         kernel.triangle_errors(np.zeros((2, 3)), np.ones(3), 0.75, 1.35)
     with pytest.raises(ValueError, match="N >= 1"):
         kernel.hand_radius_mm(np.zeros((0, 3)))
+    with pytest.raises(ValueError, match="template"):
+        kernel.triangle_errors(np.zeros((2, 3, 3)), np.ones(2), 0.75, 1.35)
+    with pytest.raises(ValueError, match=r"targets \(T, 3\)"):
+        kernel.distances_mm(np.zeros((2, 2)), np.zeros((4, 3)))
 
 
 @needs_kernel
@@ -277,6 +297,9 @@ def test_other_dtypes_stay_in_numpy(user4_frames, monkeypatch):
     projection.palm_frames(pts, pts[:, :3])
     projection.pca_frames(pts)
     image.depth_images(pts, np.repeat(np.eye(3, dtype=np.float32)[None], 2, axis=0))
+    triad.triangle_errors(pts[:, :3], (45.0, 52.5, 33.0))
+    matching.distances_mm(pts[0, :3], pts[0])
+    matching.hand_radius_mm(pts[0])
     assert calls == []
     projection.pca_frames(user4_frames[:2])
     assert calls == ["centred_covariances", "oriented_frames"]
