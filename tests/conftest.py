@@ -5,6 +5,7 @@ The demo recording is han2018 User 4 (see bridge/data/README.md).
 
 from __future__ import annotations
 
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -13,6 +14,18 @@ import pytest
 
 from bridge.markerset import default_markerset
 from bridge.recordings import load_recording
+
+
+def require_kernel(built: bool, message: str) -> None:
+    """A compiled kernel's install test: skip with message when it was not built (it is
+    optional: no compiler, the Python arithmetic), fail under HANDBRIDGE_REQUIRE_KERNEL=1
+    (CI, .ci/run, insists).
+    """
+    if built:
+        return
+    if os.environ.get("HANDBRIDGE_REQUIRE_KERNEL") == "1":
+        pytest.fail(message)
+    pytest.skip(message)
 
 
 def demo_path(side: str) -> Path:

@@ -95,14 +95,20 @@ void check_frames(const py::buffer_info& b, py::ssize_t views, const char* name)
     throw std::invalid_argument(std::string(name) + " must have shape (B, 3, 3), one a view");
 }
 
-// projection.palm_frames (without flip): frames (B, 3, 3), rows (u, v, d), from the points
-// (B, P, 3) mm (NaN rows absent, the triad included) and the triad's points (B, 3, 3) mm
-Doubles palm_frames(const Doubles& points, const Doubles& triads) {
+// (views B, points P) of points (B, P, 3), B, P >= 1, checked against their frames (B, 3, 3)
+std::pair<py::ssize_t, py::ssize_t> views_of(const Doubles& points, const Doubles& frames,
+                                             const char* frames_name) {
   const auto pb = points.request();
   check_points(pb, "points");
   check_nonempty(pb, "points");
-  const py::ssize_t views = pb.shape[0], n = pb.shape[1];
-  check_frames(triads.request(), views, "triads");
+  check_frames(frames.request(), pb.shape[0], frames_name);
+  return {pb.shape[0], pb.shape[1]};
+}
+
+// projection.palm_frames (without flip): frames (B, 3, 3), rows (u, v, d), from the points
+// (B, P, 3) mm (NaN rows absent, the triad included) and the triad's points (B, 3, 3) mm
+Doubles palm_frames(const Doubles& points, const Doubles& triads) {
+  const auto [views, n] = views_of(points, triads, "triads");
   const double* p = points.data();
   const double* t = triads.data();
   Doubles out({views, py::ssize_t{3}, py::ssize_t{3}});
@@ -330,11 +336,7 @@ double hand_radius_mm(const Doubles& points) {
 // the normalization's centre (B, 2) mm, scale (B,) 1/mm, z_near (B,) mm, z_span (B,) mm) of
 // the points (B, P, 3) mm (NaN rows absent) seen through frames (B, 3, 3)
 py::tuple depth_images(const Doubles& points, const Doubles& frames) {
-  const auto pb = points.request();
-  check_points(pb, "points");
-  check_nonempty(pb, "points");
-  const py::ssize_t views = pb.shape[0], n = pb.shape[1];
-  check_frames(frames.request(), views, "frames");
+  const auto [views, n] = views_of(points, frames, "frames");
   const double* p = points.data();
   const double* fr = frames.data();
   Doubles coords({views, n, py::ssize_t{3}});

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,7 @@ from bridge.ik import Calibration, HandModel, IKSolver, solver
 from bridge.ik.solver import IKConfig, compiled_backend_available
 from bridge.ik.synthetic import synthetic_hand
 from bridge.markerset import default_markerset
+from tests.conftest import require_kernel
 
 FIXTURES = Path(__file__).parents[1] / "fixtures"
 USER4_CALIBRATION = Path(__file__).parents[2] / "bridge/data/han2018_user4_ik_calibration.json"
@@ -21,14 +21,10 @@ needs_kernel = pytest.mark.skipif(not compiled_backend_available(),
 
 
 def test_the_kernel_is_built_by_the_install():
-    # pip install builds it (setup.py); without it the bridge misses its IK time budget. It is
-    # optional (no compiler: the Python loop), so only CI (.ci/run) insists.
-    if not compiled_backend_available():
-        message = ("bridge.ik._dls_kernel is missing: reinstall with a C++17 compiler "
-                   "(pip install -e .); the IK runs in Python, about four times slower")
-        if os.environ.get("HANDBRIDGE_REQUIRE_KERNEL") == "1":
-            pytest.fail(message)
-        pytest.skip(message)
+    # pip install builds it (setup.py); without it the bridge misses its IK time budget
+    require_kernel(compiled_backend_available(),
+                   "bridge.ik._dls_kernel is missing: reinstall with a C++17 compiler (pip "
+                   "install -e .); the IK runs in Python, about four times slower")
 
 
 def _assert_same(a, b):

@@ -4,8 +4,6 @@ last bit, and the same labels inside the Labeler on the shipped han2018 User 4 r
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 
@@ -13,20 +11,17 @@ from bridge.labeling import compiled, image, matching, projection, triad
 from bridge.labeling.corruption import mirror_x
 from bridge.labeling.model import DEFAULT_MODELS
 from bridge.labeling.projection import pca_frames, sphere_directions, view_frames
+from tests.conftest import require_kernel
 
 kernel = compiled.kernel
 needs_kernel = pytest.mark.skipif(kernel is None, reason="bridge.labeling._view_kernel not built")
 
 
 def test_the_kernel_is_built_by_the_install():
-    # pip install builds it (setup.py); it is optional (no compiler: numpy, about 0.3 ms more
-    # a CNN call on the development VM), so only CI (.ci/run) insists
-    if kernel is None:
-        message = ("bridge.labeling._view_kernel is missing: reinstall with a C++17 compiler "
+    # pip install builds it (setup.py); without it about 0.4 ms more a tracked hand's relabel
+    require_kernel(kernel is not None,
+                   "bridge.labeling._view_kernel is missing: reinstall with a C++17 compiler "
                    "(pip install -e .); the labeler's views run in numpy")
-        if os.environ.get("HANDBRIDGE_REQUIRE_KERNEL") == "1":
-            pytest.fail(message)
-        pytest.skip(message)
 
 
 def _clouds(user4_frames, seed: int, views: int = 12, ghosts: bool = True) -> np.ndarray:
@@ -55,11 +50,16 @@ def _bitwise(a: np.ndarray, b: np.ndarray) -> None:
     assert np.array_equal(a[~nan].view(bits), b[~nan].view(bits))
 
 
+def _viewed(user4_frames, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """``_clouds`` and a view frame for each (Multi's directions)."""
+    pts = _clouds(user4_frames, seed)
+    return pts, view_frames(pts, sphere_directions(len(pts)))
+
+
 @needs_kernel
 @pytest.mark.parametrize("seed", range(4))
 def test_depth_images_match_numpy_bit_for_bit(user4_frames, seed):
-    pts = _clouds(user4_frames, seed)
-    frames = view_frames(pts, sphere_directions(len(pts)))
+    pts, frames = _viewed(user4_frames, seed)
     got_imgs, got_coords, got_norm = image.depth_images(pts, frames)
     imgs, coords, norm = image._depth_images_numpy(pts, frames)
     _bitwise(got_imgs, imgs)
@@ -151,8 +151,7 @@ def test_palm_frames_with_flip_stay_in_numpy(user4_frames):
 @needs_kernel
 @pytest.mark.parametrize("seed", range(3))
 def test_view_sqdist_matches_numpy_bit_for_bit(user4_frames, seed):
-    pts = _clouds(user4_frames, seed)
-    frames = view_frames(pts, sphere_directions(len(pts)))
+    pts, frames = _viewed(user4_frames, seed)
     _, coords, norm = image.depth_images(pts, frames)
     rng = np.random.default_rng(seed)
     predicted = rng.uniform(0.1, 0.9, (len(pts), 19, 3)).astype(np.float32)

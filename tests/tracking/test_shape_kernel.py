@@ -4,8 +4,6 @@ to the last bit, alone and inside the tracker on the shipped han2018 User 4 reco
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
@@ -13,20 +11,17 @@ from scipy.optimize import linear_sum_assignment
 from bridge.errors import TrackerConfigError
 from bridge.tracking import hands, tracker
 from bridge.tracking.tracker import HandTracker, TrackerConfig
+from tests.conftest import require_kernel
 
 kernel = tracker._shape_kernel
 needs_kernel = pytest.mark.skipif(kernel is None, reason="bridge.tracking._shape_kernel not built")
 
 
 def test_the_kernel_is_built_by_the_install():
-    # pip install builds it (setup.py); it is optional (no compiler: the Python arithmetic,
-    # about 0.36 ms more a two-hand frame on the development VM), so only CI (.ci/run) insists
-    if kernel is None:
-        message = ("bridge.tracking._shape_kernel is missing: reinstall with a C++17 compiler "
+    # pip install builds it (setup.py); without it about 0.36 ms more a two-hand frame
+    require_kernel(kernel is not None,
+                   "bridge.tracking._shape_kernel is missing: reinstall with a C++17 compiler "
                    "(pip install -e .); the tracker's shape arithmetic runs in Python")
-        if os.environ.get("HANDBRIDGE_REQUIRE_KERNEL") == "1":
-            pytest.fail(message)
-        pytest.skip(message)
 
 
 def _frames(demo_frames, n: int, seed: int) -> np.ndarray:
