@@ -31,6 +31,13 @@ In hand radii every size gets the same labels: 0.85 / 0.9 / 0.95 radii gave Mult
 _FORBIDDEN = 1e12
 
 
+def squared_norms(d: np.ndarray) -> np.ndarray:
+    """(...,) the squared lengths (x^2 + y^2) + z^2 of vectors d (..., 3), elementwise (not
+    einsum, whose order varies with the machine): the kernel's sums.
+    """
+    return (d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2]
+
+
 def hand_radius_mm(points_mm: np.ndarray) -> float:
     """Median distance (mm) of points (N, 3) mm from their coordinate-wise median (upper
     medians for even N), at least 1 mm: a hand's size that a few ghosts hardly move.
@@ -46,8 +53,7 @@ def hand_radius_mm(points_mm: np.ndarray) -> float:
 def _hand_radius_numpy(points_mm: np.ndarray) -> float:
     """``hand_radius_mm`` in numpy, N >= 1 (the kernel's reference)."""
     half = len(points_mm) // 2
-    d = points_mm - np.sort(points_mm, axis=0)[half]
-    d2 = (d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2]  # elementwise, as the kernel
+    d2 = squared_norms(points_mm - np.sort(points_mm, axis=0)[half])
     return max(float(np.sqrt(np.partition(d2, half)[half])), 1.0)
 
 
@@ -63,8 +69,7 @@ def distances_mm(targets_mm: np.ndarray, points_mm: np.ndarray) -> np.ndarray:
 
 def _distances_numpy(targets_mm: np.ndarray, points_mm: np.ndarray) -> np.ndarray:
     """``distances_mm`` in numpy (the kernel's reference)."""
-    d = points_mm[None] - targets_mm[:, None]
-    return np.sqrt((d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2])
+    return np.sqrt(squared_norms(points_mm[None] - targets_mm[:, None]))
 
 
 def view_sqdist(coords: np.ndarray, predicted: np.ndarray, mm_per_unit: np.ndarray
@@ -86,8 +91,7 @@ def _view_sqdist_numpy(coords: np.ndarray, predicted: np.ndarray, mm_per_unit: n
                        ) -> np.ndarray:
     """``view_sqdist`` in numpy (the kernel's reference)."""
     scale = mm_per_unit[:, None]
-    diff = (coords * scale)[:, :, None] - (predicted * scale)[:, None]
-    return (diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1]) + diff[..., 2] * diff[..., 2]
+    return squared_norms((coords * scale)[:, :, None] - (predicted * scale)[:, None])
 
 
 class Match(NamedTuple):

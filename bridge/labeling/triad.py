@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import TriadNotFound
 from . import compiled
-from .matching import distances_mm
+from .matching import distances_mm, squared_norms
 
 DEFAULT_TOL_MM = 7.5
 """3 sigma of the per-frame side-length noise seen in han2018 (about 2.5 mm)."""
@@ -108,8 +108,7 @@ def _triangle_errors_numpy(triangles: np.ndarray, template: tuple[float, float, 
                            scale_range: tuple[float, float] = DEFAULT_SCALE_RANGE
                            ) -> np.ndarray:
     """``triangle_errors`` in numpy (the kernel's reference)."""
-    d = triangles[:, [0, 1, 0]] - triangles[:, [1, 2, 2]]
-    sides = np.sqrt((d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) + d[..., 2] * d[..., 2])
+    sides = np.sqrt(squared_norms(triangles[:, [0, 1, 0]] - triangles[:, [1, 2, 2]]))
     return side_errors(sides, np.asarray(template, dtype=np.float64), scale_range)[0]
 
 
