@@ -494,7 +494,7 @@ std::vector<py::ssize_t> obvious_columns(const std::vector<double>& cost, py::ss
 // matching.assign's labels (N,) and cost (the chosen costs summed in row order, as numpy
 // sums scipy's pairs) given each row's column (-1 none): a pair beyond the gate leaves its
 // point unlabeled, unless pinned
-py::tuple assigned_labels(const double* d, const std::vector<double>& cost, py::ssize_t n,
+py::tuple assigned_labels(const double* d, const double* cost, py::ssize_t n,
                           py::ssize_t m, const std::vector<py::ssize_t>& col, double gate2,
                           const std::int64_t* pin) {
   Indices labels(n);
@@ -525,7 +525,7 @@ py::tuple assignment(const Doubles& d2, double gate2, const std::optional<Indice
   const std::int64_t* pin = pins(known, n);
   std::vector<double> cost = assign_costs(d2.data(), n, m, gate2, pin);
   const std::vector<py::ssize_t> col = obvious_columns(cost, n, m);
-  if (!col.empty() || n == 0) return assigned_labels(d2.data(), cost, n, m, col, gate2, pin);
+  if (!col.empty() || n == 0) return assigned_labels(d2.data(), cost.data(), n, m, col, gate2, pin);
   Doubles out({n, m});
   std::copy(cost.begin(), cost.end(), out.mutable_data());
   return py::make_tuple(py::none(), out);
@@ -545,8 +545,7 @@ py::tuple assignment_of(const Doubles& d2, const Doubles& cost, const Indices& r
     if (i < 0 || i >= n || j < 0 || j >= m) throw std::invalid_argument("a pair out of range");
     col[i] = j;
   }
-  std::vector<double> c(cost.data(), cost.data() + n * m);
-  return assigned_labels(d2.data(), c, n, m, col, gate2, pins(known, n));
+  return assigned_labels(d2.data(), cost.data(), n, m, col, gate2, pins(known, n));
 }
 
 }  // namespace
