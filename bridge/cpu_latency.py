@@ -29,6 +29,15 @@ DEVICE = "/dev/cpu_dma_latency"
 CPUIDLE_DRIVER = "/sys/devices/system/cpu/cpuidle/current_driver"
 
 
+def cpuidle_driver(path: str = CPUIDLE_DRIVER) -> str | None:
+    """The kernel's cpuidle driver ("none": idle cores halt whatever is asked; None: unknown)."""
+    try:
+        with open(path) as f:
+            return f.read().strip()
+    except OSError:
+        return None
+
+
 def valid_us(value: object) -> bool:
     """Whether value can be a request: an int (not a bool) of microseconds in [0, 2**31)."""
     return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < 2**31
@@ -85,11 +94,7 @@ class CpuLatencyRequest:
 
     def _no_cpuidle_driver(self) -> bool:
         """Whether the kernel says it has no cpuidle driver (unreadable: not known, False)."""
-        try:
-            with open(self.cpuidle_driver) as f:
-                return f.read().strip() == "none"
-        except OSError:
-            return False
+        return cpuidle_driver(self.cpuidle_driver) == "none"
 
     def release(self) -> None:
         """Withdraw the request (nothing when not held)."""

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from bridge.cpu_latency import CpuLatencyRequest
+from bridge.cpu_latency import CpuLatencyRequest, cpuidle_driver
 
 
 def test_the_request_is_written_and_held_until_released(tmp_path: Path) -> None:
@@ -43,6 +43,13 @@ def test_a_device_that_opens_but_takes_no_write_is_refused_and_closed() -> None:
 def test_a_bad_value_is_refused(bad) -> None:
     with pytest.raises(ValueError, match="microseconds"):
         CpuLatencyRequest(bad)
+
+
+def test_the_cpuidle_driver_is_read_from_sysfs_and_none_when_unreadable(tmp_path: Path) -> None:
+    path = tmp_path / "current_driver"
+    path.write_text("haltpoll\n")
+    assert cpuidle_driver(str(path)) == "haltpoll"
+    assert cpuidle_driver(str(tmp_path / "missing")) is None
 
 
 @pytest.mark.parametrize("driver, note", [("none\n", True), ("haltpoll\n", False), (None, False)])

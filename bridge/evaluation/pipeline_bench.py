@@ -38,7 +38,9 @@ hands, receive to publish, for frames where every hand was tracked / some hand w
 ``max_rate_hz_no_drops``, ``max_rate_hz_capacity`` (1000 / mean bridge ms per frame: the rate
 the worker could sustain if the machine gave it a core; an estimate, not a measurement),
 ``cpu_affinity`` (the cores of the bridge and of the others; null: not pinned), the bridge's
-counters and the machine.
+counters and the machine (``cpuidle_driver``: "none" where ``--cpu-latency-us`` cannot act;
+``cpu_steal_fraction``: the share of all CPU time the hypervisor took during the main run,
+``bridge.cpu_steal``; null where not known).
 """
 
 from __future__ import annotations
@@ -59,6 +61,8 @@ from typing import Any
 
 import zenoh
 
+from ..cpu_latency import cpuidle_driver
+from ..cpu_steal import read_cpu_times, steal_fraction
 from ..cpus import pin_this_thread, start_on_own_core
 from ..demo_data import calibration_flags, demo_calibrations, demo_recordings, demo_sides
 from ..keys import alive_key, status_key
@@ -173,9 +177,13 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             time.sleep(0.3)
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
+            before = read_cpu_times()
             sent = publish([endpoint, mine], data, rate, seconds, bursts, resample=resample)
             time.sleep(0.5)
+            stolen = steal_fraction(before, read_cpu_times())
             main = monitor.summary()
+            progress(f"  main run: sent {sent}, received {main.frames_received}"
+                     + ("" if stolen is None else f", CPU time stolen by the host {stolen:.1%}"))
             frames = monitor.per_frame() if per_frame else None
             seen = markers.n
             counters = query_counters(session, BRIDGE_ID)
@@ -231,7 +239,9 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "bridge_counters": counters,
         **({"per_frame": frames} if frames is not None else {}),
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                    "cpus": os.cpu_count(), "python": platform.python_version()},
+                    "cpus": os.cpu_count(), "python": platform.python_version(),
+                    "cpuidle_driver": cpuidle_driver(),
+                    "cpu_steal_fraction": float("nan") if stolen is None else stolen},
     }
     return report
 
