@@ -5,6 +5,7 @@
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
                                            [--ghosts G] [--ghost-life N] [--rate HZ] [--defer]
                                            [--data DIR ... --calibration FILE] [--repeats R]
+                                           [--models DIR]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
 shipped models and each hand's shipped IK calibration, the way the service's worker does
@@ -17,9 +18,10 @@ interpolated to that rate (``ReplayConfig.resample_hz``, as ``handbridge bench -
 ``--defer`` turns ``TrackerConfig.defer_confirmation`` on: a frame's time then ends with its
 encoding, and the relabels it deferred (``Pipeline.confirm``, run right after) are printed apart.
 
-``--repeats R`` replays R times and keeps, frame by frame, the times of the replay in which
-that frame was fastest (``fastest``): on a busy or throttled machine the medians then show what
-the code costs rather than what the neighbours took.
+``--models DIR`` labels with the networks in DIR (a candidate's, as ``handbridge eval
+--models``). ``--repeats R`` replays R times and keeps, frame by frame, the times of the
+replay in which that frame was fastest (``fastest``): on a busy or throttled machine the
+medians then show what the code costs rather than what the neighbours took.
 
 ``--data`` replays other recordings instead, once each: every pair of files in the folders
 whose names differ only in "left" / "right" (one hand: the right files) through a fresh
@@ -59,34 +61,33 @@ if TYPE_CHECKING:  # bridge.labeling imports ONNX Runtime (about 1 s): only wher
 
 def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
             ghost_life: int = 1, rate_hz: float | None = None,
-            defer: bool = False) -> dict[str, np.ndarray]:
+            defer: bool = False, models: Path | None = None) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
     whether every marker was labeled right: the demo recording (interpolated to rate_hz;
-    None: as recorded), looped to `frames` frames.
+    None: as recorded), looped to `frames` frames, labeled by the networks in models (None:
+    the shipped ones).
     """
-    from ..labeling import Labeler
-
     sides = demo_sides(hands)
     calibrations = {s: str(p) for s, p in demo_calibrations(sides).items()}
     source = ReplaySource.from_paths(demo_recordings(sides),
                                      ReplayConfig(loop=True, occlusion_bursts=bursts,
                                                   ghosts=ghosts, ghost_life_frames=ghost_life,
                                                   resample_hz=rate_hz))
-    return _replay(_pipeline(sides, calibrations, Labeler.from_models(), defer), source, frames)
+    return _replay(_pipeline(sides, calibrations, _labeler(models), defer), source,
+                   frames)
 
 
 def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts: bool,
                        ghosts: int = 0, ghost_life: int = 1, rate_hz: float | None = None,
-                       defer: bool = False) -> dict[str, np.ndarray]:
+                       defer: bool = False,
+                       models: Path | None = None) -> dict[str, np.ndarray]:
     """``measure`` over each group of recordings (one file per hand, sides from the names),
     each replayed once through a fresh Pipeline, the results concatenated.
     """
-    from ..labeling import Labeler
-
     if not groups:
         raise ValueError("no recordings to replay")
 
-    labeler = Labeler.from_models()
+    labeler = _labeler(models)
     parts = []
     for paths in groups:
         sides = tuple(side_from_name(p.name) or "right" for p in paths)
@@ -97,6 +98,13 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
                                                              resample_hz=rate_hz))
         parts.append(_replay(_pipeline(sides, calibrations, labeler, defer), source, None))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _labeler(models: Path | None) -> Labeler:
+    """The networks in models (None: the shipped ones)."""
+    from ..labeling import Labeler
+
+    return Labeler.from_models() if models is None else Labeler.from_models(models)
 
 
 def hand_groups(folders: list[str | Path], hands: int) -> list[list[Path]]:
@@ -189,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", nargs="+", metavar="DIR",
                    help="replay these folders' left/right recordings instead of the demo's")
     p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
+    p.add_argument("--models", type=Path, metavar="DIR",
+                   help="the labeling networks' folder (default: the shipped models/)")
     p.add_argument("--repeats", type=int, default=1, metavar="R",
                    help="replay R times and keep each frame's fastest (a noisy machine)")
     args = p.parse_args(argv)
@@ -203,11 +213,12 @@ def main(argv: list[str] | None = None) -> int:
                     f"{args.data}")
         print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
         runs = [measure_recordings(groups, args.calibration, args.occlusion_bursts,
-                                   args.ghosts, args.ghost_life, args.rate, args.defer)
+                                   args.ghosts, args.ghost_life, args.rate, args.defer,
+                                   args.models)
                 for _ in range(args.repeats)]
     else:
         runs = [measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
-                        args.ghost_life, args.rate, args.defer)
+                        args.ghost_life, args.rate, args.defer, args.models)
                 for _ in range(args.repeats)]
     r = fastest(runs)
     if len(runs) > 1:

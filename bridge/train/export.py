@@ -29,6 +29,13 @@ LICENCE = (
 )
 
 
+KINDS = {
+    "pool": "VGG-style CNN (3x3 conv + BatchNorm + ReLU, 2x2 max-pool per block, 2 FC)",
+    "stride": "VGG-style CNN (3x3 conv + BatchNorm + ReLU, the first conv of each block of "
+              "stride 2, 2 FC)",
+}
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``handbridge export``."""
     p.add_argument("checkpoint", type=Path, help="runs/<method>/best.pt")
@@ -62,8 +69,9 @@ def export(checkpoint: Path, out_dir: Path, command: str = "") -> Path:
         "n_markers": len(default_markerset()),
         "image_size": SIZE,
         "architecture": {
-            "kind": "VGG-style CNN (3x3 conv + BatchNorm + ReLU, 2x2 max-pool per block, 2 FC)",
+            "kind": KINDS[cfg.downsample],
             "channels": list(cfg.channels), "convs_per_block": cfg.convs_per_block,
+            "downsample": cfg.downsample,
             "hidden": cfg.hidden, "parameters": sum(p.numel() for p in net.parameters()),
         },
         "input": "depth image (B, 1, 52, 52), see bridge/labeling/image.py",

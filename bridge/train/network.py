@@ -5,9 +5,14 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+DOWNSAMPLING = ("pool", "stride")
+"""How a block halves the image: a 2x2 max-pool after its convolutions, or a first
+convolution of stride 2 (a quarter of the block's arithmetic and no pooling layer)."""
+
 
 class LabelNet(nn.Module):
-    """VGG-style regressor: blocks of 3x3 convolutions and 2x2 max-pooling, then two FC layers.
+    """VGG-style regressor: blocks of 3x3 convolutions that halve the image (2x2 max-pooling
+    or a stride of 2), then two FC layers.
 
     Input (B, 1, 52, 52) depth images; output (B, n_markers, 3) positions in the image's
     normalized frame (x, y, depth value; see bridge.labeling.image).
@@ -20,17 +25,24 @@ class LabelNet(nn.Module):
         hidden: int = 256,
         n_markers: int = 19,
         size: int = 52,
+        downsample: str = "pool",
     ) -> None:
         super().__init__()
+        if downsample not in DOWNSAMPLING:
+            raise ValueError(f"downsample must be one of {DOWNSAMPLING}, got {downsample!r}")
         layers: list[nn.Module] = []
         c_in = 1
         for c in channels:
-            for _ in range(convs_per_block):
-                layers += [nn.Conv2d(c_in, c, 3, padding=1), nn.BatchNorm2d(c),
+            for k in range(convs_per_block):
+                stride = 2 if downsample == "stride" and k == 0 else 1
+                layers += [nn.Conv2d(c_in, c, 3, stride=stride, padding=1), nn.BatchNorm2d(c),
                            nn.ReLU(inplace=True)]
                 c_in = c
-            layers.append(nn.MaxPool2d(2))
-            size //= 2
+            if downsample == "pool":
+                layers.append(nn.MaxPool2d(2))
+                size //= 2
+            else:
+                size = (size + 1) // 2
         self.features = nn.Sequential(*layers)
         self.head = nn.Sequential(
             nn.Flatten(),

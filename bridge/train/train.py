@@ -21,7 +21,7 @@ import torch
 from ..labeling.matching import match
 from ..markerset import default_markerset
 from .dataset import Batch, load_frames, make_batch
-from .network import LabelNet
+from .network import DOWNSAMPLING, LabelNet
 
 log = logging.getLogger("handbridge.train")
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "han2018"
@@ -42,6 +42,7 @@ class TrainConfig:
     channels: tuple[int, ...] = (16, 32, 64)
     convs_per_block: int = 1
     hidden: int = 256
+    downsample: str = "pool"
     val_frames: int = 2000
     seed: int = 0
 
@@ -59,6 +60,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--channels", type=int, nargs="+", default=list(TrainConfig.channels))
     p.add_argument("--convs-per-block", type=int, default=TrainConfig.convs_per_block)
     p.add_argument("--hidden", type=int, default=TrainConfig.hidden)
+    p.add_argument("--downsample", choices=DOWNSAMPLING, default=TrainConfig.downsample,
+                   help="how each block halves the image: max-pool or a stride-2 convolution")
     p.add_argument("--val-frames", type=int, default=TrainConfig.val_frames)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=2, help="torch CPU threads")
@@ -68,7 +71,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def build_network(cfg: TrainConfig) -> LabelNet:
     """The network a config describes."""
-    return LabelNet(tuple(cfg.channels), cfg.convs_per_block, cfg.hidden, len(default_markerset()))
+    return LabelNet(tuple(cfg.channels), cfg.convs_per_block, cfg.hidden, len(default_markerset()),
+                    downsample=cfg.downsample)
 
 
 def batch_accuracy(pred: np.ndarray, batch: Batch) -> tuple[float, float]:
@@ -186,7 +190,8 @@ def run(args: argparse.Namespace) -> int:
         method=args.method, train_data=args.train_data, val_data=args.val_data,
         epochs=args.epochs, samples_per_epoch=args.samples_per_epoch,
         batch_size=args.batch_size, lr=args.lr, channels=tuple(args.channels),
-        convs_per_block=args.convs_per_block, hidden=args.hidden, val_frames=args.val_frames,
+        convs_per_block=args.convs_per_block, hidden=args.hidden, downsample=args.downsample,
+        val_frames=args.val_frames,
         seed=args.seed,
     )
     best = train(cfg, args.out or Path("runs") / args.method, args.threads, args.stop_after,

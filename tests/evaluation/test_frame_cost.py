@@ -88,3 +88,10 @@ def test_takes_of_the_same_name_in_two_folders_stay_apart(tmp_path):
     assert [[p.parent.name for p in g] for g in groups] == [["a", "a"], ["b", "b"]]
     with pytest.raises(ValueError, match="no recordings"):
         measure_recordings([], None, bursts=False)
+
+
+def test_the_networks_come_from_the_folder_asked_for(tmp_path):
+    from bridge.errors import ModelError
+
+    with pytest.raises(ModelError, match=str(tmp_path)):  # an empty folder: nothing to load
+        measure(10, 1, bursts=False, models=tmp_path)

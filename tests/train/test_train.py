@@ -56,6 +56,30 @@ def test_train_resume_export_and_label(tmp_path, demo_frames):
     assert result.labels.shape == (19,) and result.method == "pca"
 
 
+def test_a_strided_network_halves_the_image_without_pooling():
+    from bridge.train.network import LabelNet
+
+    net = LabelNet((4, 8, 8), 1, 16, downsample="stride")
+    assert not any(isinstance(m, torch.nn.MaxPool2d) for m in net.modules())
+    convs = [m for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert [c.stride for c in convs] == [(2, 2)] * 3
+    assert net.head[1].in_features == 8 * 7 * 7  # 52 -> 26 -> 13 -> 7
+    assert net(torch.zeros(2, 1, 52, 52)).shape == (2, 19, 3)
+    with pytest.raises(ValueError, match="downsample"):
+        LabelNet(downsample="average")
+
+
+def test_a_strided_run_exports_with_its_card(tmp_path):
+    cfg = TrainConfig(method="palmp", train_data=[f"{DATA}/demo_right.trc"],
+                      val_data=[f"{DATA}/demo_left.trc"], epochs=1, samples_per_epoch=128,
+                      batch_size=64, val_frames=20, channels=(4, 8, 8), hidden=16,
+                      downsample="stride")
+    path = export(train(cfg, tmp_path / "run", threads=1), tmp_path / "models", "test")
+    arch = json.loads(path.with_suffix(".json").read_text())["architecture"]
+    assert arch["downsample"] == "stride" and "stride 2" in arch["kind"]
+    assert LabelModel(path).predict(np.zeros((2, 1, 52, 52), np.float32)).shape == (2, 19, 3)
+
+
 def test_quantized_models_label_like_the_originals(tmp_path, demo_frames):
     pytest.importorskip("onnx")
     from bridge.labeling.corruption import unlabeled_cloud
