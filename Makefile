@@ -28,8 +28,13 @@ proto: install                      ## regenerate the protobuf bindings from pro
 
 models:                             ## train and export the shipped models (hours on 2 CPU cores)
 	$(MAKE) install EXTRAS=train,dev
-	for m in palmp pca rpa; do \
-	  $(BIN)/handbridge train --method $$m --epochs 16 --threads 1 --out runs/$$m || exit 1; done
+	$(BIN)/handbridge train --method palmp --downsample stride --epochs 30 --threads 2 \
+	  --out runs/palmp_s
+	$(BIN)/handbridge train --method palmp --downsample stride --epochs 12 --lr 5e-4 \
+	  --threads 2 --init-from runs/palmp_s/best.pt --out runs/palmp_s2
+	$(BIN)/handbridge train --method pca --downsample stride --epochs 30 --threads 2 \
+	  --out runs/pca_s
+	$(BIN)/handbridge train --method rpa --epochs 16 --threads 1 --out runs/rpa
 	$(BIN)/handbridge train --method rpa --epochs 6 --lr 1e-3 --threads 2 \
 	  --init-from runs/rpa/best.pt --out runs/rpa2
 	$(BIN)/handbridge train --method rpa --epochs 8 --lr 5e-4 --threads 2 \
@@ -38,11 +43,7 @@ models:                             ## train and export the shipped models (hour
 	  --init-from runs/rpa3/best.pt --out runs/rpa4
 	$(BIN)/handbridge train --method rpa --epochs 14 --lr 3e-4 --threads 2 \
 	  --init-from runs/rpa4/best.pt --out runs/rpa5
-	$(BIN)/handbridge train --method palmp --epochs 12 --lr 5e-4 --threads 2 \
-	  --init-from runs/palmp/best.pt --out runs/palmp2
-	$(BIN)/handbridge train --method palmp --epochs 16 --lr 3e-4 --threads 2 \
-	  --init-from runs/palmp2/best.pt --out runs/palmp3
-	for r in palmp3 pca rpa5; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
+	for r in palmp_s2 pca_s rpa5; do $(BIN)/handbridge export runs/$$r/best.pt --out models || exit 1; done
 	$(BIN)/python -m bridge.train.quantize models models --methods palmp pca
 
 figures: install                    ## the README's labeling tables and plots (docs/figures)

@@ -12,9 +12,11 @@ root or access to the device (``chmod``/a udev rule); where it cannot be held (a
 permission) the bridge says why in its log and in its status and runs without it.
 
 Only a cpuidle driver acts on the request: without one (``/sys/devices/system/cpu/cpuidle/
-current_driver`` reads "none", as in the Firecracker VM this was measured on) an idle core
-halts whatever was asked. The request then holds but does nothing, and the state, the log and
-the status say so.
+current_driver`` reads "none", as in the EPYC VM of 2026-12-18) an idle core halts whatever
+was asked. The request then holds but does nothing, and the state, the log and the status say
+so. With one (``haltpoll`` in the Xeon VM and in the EPYC VM of 2026-12-21) 0 us keeps idle
+vCPUs polling, so the host does not hand their cores to another guest in between frames
+(``bridge.cpu_steal``: the bench's share of CPU time stolen fell from 12-19 % to 0.4 %).
 """
 
 from __future__ import annotations
