@@ -40,8 +40,10 @@ def read_cpu_times(path: str = PROC_STAT) -> CpuTimes | None:
 
 def steal_fraction(before: CpuTimes | None, after: CpuTimes | None) -> float | None:
     """Share of the CPU time between two readings that was stolen, in [0, 1]; None when a
-    reading is missing or no time passed between them.
+    reading is missing, no time passed between them or the steal counter went back.
     """
     if before is None or after is None or after.total <= before.total:
         return None
-    return (after.steal - before.steal) / (after.total - before.total)
+    if after.steal < before.steal:  # a counter stepped back: nothing known
+        return None
+    return min((after.steal - before.steal) / (after.total - before.total), 1.0)

@@ -36,6 +36,8 @@ def test_the_fraction_is_the_stolen_share_of_the_time_between_two_readings():
     assert steal_fraction(CpuTimes(1000, 50), CpuTimes(1000, 50)) is None  # no time passed
     assert steal_fraction(None, CpuTimes(1400, 70)) is None
     assert steal_fraction(CpuTimes(1000, 50), None) is None
+    assert steal_fraction(CpuTimes(1000, 50), CpuTimes(1400, 40)) is None  # steal went back
+    assert steal_fraction(CpuTimes(1000, 50), CpuTimes(1010, 80)) == 1.0  # idle went back
 
 
 @pytest.mark.skipif(not os.path.exists("/proc/stat"), reason="no /proc/stat here")

@@ -30,6 +30,8 @@ class LabelNet(nn.Module):
         super().__init__()
         if downsample not in DOWNSAMPLING:
             raise ValueError(f"downsample must be one of {DOWNSAMPLING}, got {downsample!r}")
+        if convs_per_block < 1:
+            raise ValueError(f"convs_per_block must be >= 1, got {convs_per_block!r}")
         layers: list[nn.Module] = []
         c_in = 1
         for c in channels:

@@ -67,6 +67,8 @@ def test_a_strided_network_halves_the_image_without_pooling():
     assert net(torch.zeros(2, 1, 52, 52)).shape == (2, 19, 3)
     with pytest.raises(ValueError, match="downsample"):
         LabelNet(downsample="average")
+    with pytest.raises(ValueError, match="convs_per_block"):
+        LabelNet(convs_per_block=0)
 
 
 def test_a_strided_run_exports_with_its_card(tmp_path):
