@@ -34,14 +34,21 @@ models:                             ## train and export the shipped models (hour
 	  --threads 2 --init-from runs/palmp_s/best.pt --out runs/palmp_s2
 	$(BIN)/handbridge train --method pca --downsample stride --epochs 30 --threads 2 \
 	  --out runs/pca_s
-	$(BIN)/handbridge train --method rpa --downsample stride --epochs 40 --threads 2 \
-	  --out runs/rpa_s
+	$(BIN)/handbridge train --method rpa --epochs 16 --threads 1 --out runs/rpa
+	$(BIN)/handbridge train --method rpa --epochs 6 --lr 1e-3 --threads 2 \
+	  --init-from runs/rpa/best.pt --out runs/rpa2
+	$(BIN)/handbridge train --method rpa --epochs 8 --lr 5e-4 --threads 2 \
+	  --init-from runs/rpa2/best.pt --out runs/rpa3
+	$(BIN)/handbridge train --method rpa --epochs 20 --lr 5e-4 --threads 2 \
+	  --init-from runs/rpa3/best.pt --out runs/rpa4
+	$(BIN)/handbridge train --method rpa --epochs 14 --lr 3e-4 --threads 2 \
+	  --init-from runs/rpa4/best.pt --out runs/rpa5
 	$(BIN)/handbridge export runs/palmp_s2/best.pt --out models \
 	  --command "handbridge train --method palmp --downsample stride --epochs 30 --threads 2 --out runs/palmp_s && handbridge train --method palmp --downsample stride --epochs 12 --lr 5e-4 --threads 2 --init-from runs/palmp_s/best.pt --out runs/palmp_s2"
 	$(BIN)/handbridge export runs/pca_s/best.pt --out models \
 	  --command "handbridge train --method pca --downsample stride --epochs 30 --threads 2 --out runs/pca_s"
-	$(BIN)/handbridge export runs/rpa_s/best.pt --out models \
-	  --command "handbridge train --method rpa --downsample stride --epochs 40 --threads 2 --out runs/rpa_s"
+	$(BIN)/handbridge export runs/rpa5/best.pt --out models \
+	  --command "handbridge train --method rpa --epochs 16 --threads 1 --out runs/rpa && handbridge train --method rpa --epochs 6 --lr 1e-3 --threads 2 --init-from runs/rpa/best.pt --out runs/rpa2 && handbridge train --method rpa --epochs 8 --lr 5e-4 --threads 2 --init-from runs/rpa2/best.pt --out runs/rpa3 && handbridge train --method rpa --epochs 20 --lr 5e-4 --threads 2 --init-from runs/rpa3/best.pt --out runs/rpa4 && handbridge train --method rpa --epochs 14 --lr 3e-4 --threads 2 --init-from runs/rpa4/best.pt --out runs/rpa5"
 	$(BIN)/python -m bridge.train.quantize models models --methods palmp pca
 
 figures: install                    ## the README's labeling tables and plots (docs/figures)
