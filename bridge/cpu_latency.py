@@ -31,7 +31,7 @@ DEVICE = "/dev/cpu_dma_latency"
 CPUIDLE_DRIVER = "/sys/devices/system/cpu/cpuidle/current_driver"
 
 
-def cpuidle_driver(path: str = CPUIDLE_DRIVER) -> str | None:
+def read_cpuidle_driver(path: str = CPUIDLE_DRIVER) -> str | None:
     """The kernel's cpuidle driver ("none": idle cores halt whatever is asked; None: unknown)."""
     try:
         with open(path) as f:
@@ -96,7 +96,7 @@ class CpuLatencyRequest:
 
     def _no_cpuidle_driver(self) -> bool:
         """Whether the kernel says it has no cpuidle driver (unreadable: not known, False)."""
-        return cpuidle_driver(self.cpuidle_driver) == "none"
+        return read_cpuidle_driver(self.cpuidle_driver) == "none"
 
     def release(self) -> None:
         """Withdraw the request (nothing when not held)."""

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from bridge.cpu_latency import CpuLatencyRequest, cpuidle_driver
+from bridge.cpu_latency import CpuLatencyRequest, read_cpuidle_driver
 
 
 def test_the_request_is_written_and_held_until_released(tmp_path: Path) -> None:
@@ -48,8 +48,8 @@ def test_a_bad_value_is_refused(bad) -> None:
 def test_the_cpuidle_driver_is_read_from_sysfs_and_none_when_unreadable(tmp_path: Path) -> None:
     path = tmp_path / "current_driver"
     path.write_text("haltpoll\n")
-    assert cpuidle_driver(str(path)) == "haltpoll"
-    assert cpuidle_driver(str(tmp_path / "missing")) is None
+    assert read_cpuidle_driver(str(path)) == "haltpoll"
+    assert read_cpuidle_driver(str(tmp_path / "missing")) is None
 
 
 @pytest.mark.parametrize("driver, note", [("none\n", True), ("haltpoll\n", False), (None, False)])

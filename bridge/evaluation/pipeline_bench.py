@@ -61,7 +61,7 @@ from typing import Any
 
 import zenoh
 
-from ..cpu_latency import cpuidle_driver
+from ..cpu_latency import read_cpuidle_driver
 from ..cpu_steal import read_cpu_times, steal_fraction
 from ..cpus import pin_this_thread, start_on_own_core
 from ..demo_data import calibration_flags, demo_calibrations, demo_recordings, demo_sides
@@ -240,7 +240,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         **({"per_frame": frames} if frames is not None else {}),
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
                     "cpus": os.cpu_count(), "python": platform.python_version(),
-                    "cpuidle_driver": cpuidle_driver(),
+                    "cpuidle_driver": read_cpuidle_driver(),
                     "cpu_steal_fraction": float("nan") if stolen is None else stolen},
     }
     return report

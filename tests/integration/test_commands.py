@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from bridge.cpu_latency import cpuidle_driver
+from bridge.cpu_latency import read_cpuidle_driver
 from bridge.cpus import cpu_split
 from bridge.demo_data import demo_calibrations
 from bridge.evaluation.pipeline_bench import default_data, run_bench, wait_for_bridge
@@ -152,7 +152,7 @@ def test_bench_reports_the_documented_keys(tmp_path):
     assert sum(frames["cnn"]) == report["frames_relabel"]
     stolen = report["machine"]["cpu_steal_fraction"]  # NaN (null in the JSON): not known
     assert 0.0 <= stolen <= 1.0 if os.path.exists("/proc/stat") else math.isnan(stolen)
-    assert report["machine"]["cpuidle_driver"] == cpuidle_driver()
+    assert report["machine"]["cpuidle_driver"] == read_cpuidle_driver()
     split = cpu_split()
     if split is not None:  # the bridge had a core to itself; this thread got its own back
         assert report["cpu_affinity"] == {"bridge": sorted(split[0]),
