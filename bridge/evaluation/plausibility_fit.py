@@ -147,7 +147,8 @@ def derive(paths: list[str], every: int = 1) -> dict:
     gains, n_alt = [], 0
     for r, f in frames:
         res = r["results"][f]
-        pairs = pl.suspect_swaps(res, r["x"][f], pl.tip_indices(r["solver"]), gate_sigma=gate)
+        pairs = pl.suspect_swaps(res, r["x"][f], pl.tip_indices(r["solver"]), gate_sigma=gate,
+                                 thumb_pairs=pl.thumb_pip_pairs(r["solver"]))
         best = -np.inf
         if pairs:
             solver = r["solver"]

@@ -18,8 +18,9 @@ Three layers, each usable alone:
 3. **Alternatives** (``check_labeling(solver, markers_mm, result, ...)``, needs the solver):
    when a fingertip's residual is high (``SWAP_GATE_SIGMA``), the labelings with the two nearest
    suspect fingertips exchanged are solved as well (``SWAP_ALTERNATIVES`` solves at most,
-   ``commit=False``); a labeling that one of them explains better by more than
-   ``SWAP_MIN_GAIN`` (sum of squared per-marker sigma scores) is implausible. This is what
+   ``commit=False``), and the one with the thumb tip exchanged with the most suspect index,
+   middle or ring PIP (``THUMB_PIP_JOINTS``); a labeling that one of them explains better by
+   more than ``SWAP_MIN_GAIN`` (sum of squared per-marker sigma scores) is implausible. This is what
    catches adjacent fingertips of a curled hand (10-25 mm apart, reachable by the model either
    way, so that no absolute threshold separates them): the true labeling still fits better.
 
@@ -118,6 +119,13 @@ SWAP_MAX_DISTANCE_MM = 35.0
 large residual and fails the residual test."""
 SWAP_ALTERNATIVES = 2
 """At most this many alternatives (pairs of suspect fingertips) are solved per labeling."""
+THUMB_PIP_JOINTS = ("index_pip", "middle_pip", "ring_pip")
+"""The joints whose markers ``check_labeling`` also exchanges with the thumb tip's, one pair at
+most per labeling beside the fingertip pairs: in a closed hand the thumb tip rests on these
+fingers' middle phalanges, and the CNN and tracking then exchange the two labels. They were
+User 4 capture2's commonest wrong labels in the bridge (ThumbTip-MiddlePIP in 75 and
+ThumbTip-IndexPIP in 27 of its 235 wrong frames, 2026-12-21), which no fingertip pair
+tests."""
 SWAP_MIN_GAIN = 4.5
 """A labeling is implausible when an alternative lowers the sum of squared sigma scores
 sum_k (e_k / sigma_k)^2 by more than this: the 99.9th percentile of that drop over true
@@ -338,22 +346,38 @@ def is_plausible(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
                               dt_s=dt_s).ok
 
 
-_TIPS: dict[int, tuple[MarkerSet, np.ndarray]] = {}
-"""id(marker set) -> (the set, its tip indices): hashing a MarkerSet costs ~10 us a frame."""
+_TIPS: dict[int, tuple[MarkerSet, np.ndarray, np.ndarray]] = {}
+"""id(marker set) -> (the set, its tip indices, its thumb-tip-PIP pairs): hashing a MarkerSet
+costs ~10 us a frame."""
 
 
 def tip_indices(solver: IKSolver) -> np.ndarray:
     """Indices of the fingertip markers (``TIP_JOINTS``) in the solver's marker set."""
-    markerset = solver.hand.markerset
+    return _indices(solver.hand.markerset)[0]
+
+
+def thumb_pip_pairs(solver: IKSolver) -> np.ndarray:
+    """(K, 2) marker indices: the thumb tip with each ``THUMB_PIP_JOINTS`` marker of the
+    solver's marker set (none without a thumb tip marker).
+    """
+    return _indices(solver.hand.markerset)[1]
+
+
+def _indices(markerset: MarkerSet) -> tuple[np.ndarray, np.ndarray]:
+    """(tip indices, thumb-tip-PIP pairs) of a marker set, cached by identity."""
     known = _TIPS.get(id(markerset))
     if known is None or known[0] is not markerset:
-        tips = np.array([i for i, m in enumerate(markerset.markers) if m.joint in TIP_JOINTS],
-                        dtype=int)
+        joints = [m.joint for m in markerset.markers]
+        tips = np.array([i for i, j in enumerate(joints) if j in TIP_JOINTS], dtype=int)
+        thumb = [i for i, j in enumerate(joints) if j == "thumb_tip"]
+        pairs = np.array([(t, i) for t in thumb for i, j in enumerate(joints)
+                          if j in THUMB_PIP_JOINTS], dtype=int).reshape(-1, 2)
         tips.setflags(write=False)
+        pairs.setflags(write=False)
         if len(_TIPS) > 64:
             _TIPS.clear()
-        known = _TIPS[id(markerset)] = (markerset, tips)
-    return known[1]
+        known = _TIPS[id(markerset)] = (markerset, tips, pairs)
+    return known[1], known[2]
 
 
 def sigma_cost(result: IKResult, sigma_mm: np.ndarray | float | None = None) -> float:
@@ -367,27 +391,37 @@ def sigma_cost(result: IKResult, sigma_mm: np.ndarray | float | None = None) -> 
 def suspect_swaps(result: IKResult, markers_mm: np.ndarray, tips: np.ndarray,
                   gate_sigma: float = SWAP_GATE_SIGMA,
                   max_distance_mm: float = SWAP_MAX_DISTANCE_MM,
-                  n_alternatives: int = SWAP_ALTERNATIVES) -> list[tuple[int, int]]:
-    """The fingertip pairs (marker indices) worth exchanging, most suspect first: none unless
-    some visible tip is off by more than gate_sigma sigma; then the pairs of visible tips closer
-    than max_distance_mm, ranked by the sum of their sigma scores, at most n_alternatives.
+                  n_alternatives: int = SWAP_ALTERNATIVES,
+                  thumb_pairs: np.ndarray | None = None) -> list[tuple[int, int]]:
+    """The marker pairs (indices) worth exchanging, most suspect first: none unless some
+    visible tip is off by more than gate_sigma sigma; then the pairs of visible tips closer
+    than max_distance_mm, ranked by the sum of their sigma scores, at most n_alternatives,
+    and after them the one of thumb_pairs (K, 2; ``thumb_pip_pairs``) ranked first by the
+    same rule, if any qualifies.
     """
     err = np.asarray(result.marker_errors_mm, dtype=np.float64)
     sigma = _HAN19_SIGMA if len(err) == len(_HAN19_SIGMA) else np.full(len(err),
                                                                          DEFAULT_SIGMA_MM)
-    z = err[tips] / sigma[tips]  # 0 for a hidden tip: its error is 0
-    if n_alternatives <= 0 or not (z > gate_sigma).any():
+    z = err / sigma  # 0 for a hidden marker: its error is 0
+    if n_alternatives <= 0 or not (z[tips] > gate_sigma).any():
         return []
-    vis = np.asarray(result.visible, bool)[tips]
-    z = np.where(vis, z, 0.0)
-    x = np.asarray(markers_mm, dtype=np.float64)[tips]
-    ranked = []
-    for a in range(len(tips)):
-        for b in range(a + 1, len(tips)):
-            if vis[a] and vis[b] and np.linalg.norm(x[a] - x[b]) < max_distance_mm:
-                ranked.append((z[a] + z[b], int(tips[a]), int(tips[b])))
+    vis = np.asarray(result.visible, bool)
+    x = np.asarray(markers_mm, dtype=np.float64)
+    tip_pairs = [(int(a), int(b)) for i, a in enumerate(tips) for b in tips[i + 1:]]
+    out = _ranked(tip_pairs, z, vis, x, max_distance_mm)[:n_alternatives]
+    if thumb_pairs is not None and len(thumb_pairs):
+        pairs = [(int(a), int(b)) for a, b in thumb_pairs]
+        out += _ranked(pairs, z, vis, x, max_distance_mm)[:1]
+    return out
+
+
+def _ranked(pairs: list[tuple[int, int]], z: np.ndarray, vis: np.ndarray, x: np.ndarray,
+            max_distance_mm: float) -> list[tuple[int, int]]:
+    """The pairs of visible markers closer than max_distance_mm, by their summed scores z."""
+    ranked = [(z[a] + z[b], a, b) for a, b in pairs
+              if vis[a] and vis[b] and np.linalg.norm(x[a] - x[b]) < max_distance_mm]
     ranked.sort(key=lambda r: -r[0])
-    return [(a, b) for _, a, b in ranked[:n_alternatives]]
+    return [(a, b) for _, a, b in ranked]
 
 
 def check_labeling(solver: IKSolver, markers_mm: np.ndarray, result: IKResult, *,
@@ -398,7 +432,8 @@ def check_labeling(solver: IKSolver, markers_mm: np.ndarray, result: IKResult, *
                    n_alternatives: int = SWAP_ALTERNATIVES) -> Plausibility:
     """The full check: ``check_plausibility`` (residual, and temporal when ``previous`` is
     given), then, for a labeling that passes but has a fingertip off by more than gate_sigma,
-    the alternatives: the suspect fingertip pairs exchanged (``suspect_swaps``) and solved with
+    the alternatives: the suspect fingertip pairs and one thumb-tip-PIP pair exchanged
+    (``suspect_swaps`` with ``thumb_pip_pairs``) and solved with
     ``solver.solve(..., warm=warm, commit=False)``. Implausible when one lowers
     ``sigma_cost`` by more than min_gain.
 
@@ -413,7 +448,7 @@ def check_labeling(solver: IKSolver, markers_mm: np.ndarray, result: IKResult, *
     if not verdict.ok:
         return verdict
     pairs = suspect_swaps(result, markers_mm, tip_indices(solver), gate_sigma,
-                          max_distance_mm, n_alternatives)
+                          max_distance_mm, n_alternatives, thumb_pip_pairs(solver))
     if not pairs:
         return verdict
     x = np.asarray(markers_mm, dtype=np.float64)

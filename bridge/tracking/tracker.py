@@ -159,7 +159,8 @@ class TrackerConfig:
     1.75 -> 0.67 % and 99.33 -> 99.25 % right on the demo replay; interpolated to 240 Hz
     1.71 -> 0.50 % and 99.46 -> 99.50 %; User 4 capture2 3.53 -> 1.98 % and 98.23 -> 97.90 %;
     with 2 ghosts a frame 91.25 -> 91.00 %; one hand 99.38 -> 99.29 %. Off by default: a
-    labeling the check caught goes out for a frame (capture2 loses a third of a point).
+    labeling the check caught goes out for a frame (capture2 loses a third of a point; 0.43
+    points, 98.60 -> 98.17 %, since the check's thumb-tip-PIP alternative).
     scratch_method: a relabel from scratch (a new or lost hand: no tracked labels to keep)
     first takes this method's labeling and keeps it when the check passes; otherwise
     ``method`` and ``retry_method`` follow as before, within ``max_cnn_calls`` not counting

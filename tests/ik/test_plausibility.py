@@ -21,6 +21,9 @@ from bridge.ik.plausibility import (
     PLAUSIBLE_MAX_INCREASE,
     REFERENCE_DT_S,
     SWAP_MIN_GAIN,
+    suspect_swaps,
+    thumb_pip_pairs,
+    tip_indices,
 )
 from bridge.ik.synthetic import random_angles
 
@@ -160,6 +163,32 @@ def test_a_swap_only_the_alternative_labeling_reveals():
     assert np.array_equal(solver.q, q_after_commit)  # the warm start is left as it was
     # the cold case (no previous pose) tries the alternatives too
     assert not check_labeling(solver, y, sw).ok
+
+
+def test_the_thumb_tip_is_exchanged_with_the_index_middle_and_ring_pips():
+    solver, *_ = _two_frames(0)
+    names = solver.hand.markerset.names
+    assert [(names[a], names[b]) for a, b in thumb_pip_pairs(solver)] == [
+        ("ThumbTip", "IndexPIP"), ("ThumbTip", "MiddlePIP"), ("ThumbTip", "RingPIP")]
+
+
+def test_a_thumb_tip_taken_for_a_pip_only_the_thumb_alternative_reveals():
+    # a closed hand, the thumb tip 9 mm from the index PIP: residual and residual rise pass
+    # the exchange, no fingertip pair explains it, the thumb-tip-PIP alternative does
+    solver, prev, q_before, x = _two_frames(331)
+    ms = solver.hand.markerset
+    res = solver.solve(x)
+    assert check_labeling(solver, x, res, previous=prev, dt_s=DT, start_q=q_before).ok
+    y = _swapped(x, ms, "ThumbTip", "IndexPIP")
+    sw = solver.solve(y, commit=False)
+    assert is_plausible(sw) and check_plausibility(sw, previous=prev, dt_s=DT).ok
+    tips = tip_indices(solver)
+    pairs = suspect_swaps(sw, y, tips, thumb_pairs=thumb_pip_pairs(solver))
+    assert (ms.index("ThumbTip"), ms.index("IndexPIP")) in pairs
+    assert all(a in tips and b in tips for a, b in pairs[:-1])  # the thumb pair comes last
+    assert len(pairs) == len(suspect_swaps(sw, y, tips)) + 1  # one beside the tip pairs
+    verdict = check_labeling(solver, y, sw, previous=prev, dt_s=DT, start_q=q_before)
+    assert not verdict.ok and "ThumbTip and IndexPIP exchanged" in verdict.reason
 
 
 def test_a_joint_jump_beyond_its_limit_is_implausible(right_sequence):
