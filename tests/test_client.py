@@ -155,6 +155,9 @@ def test_newer_schema_reads_incompatible(bridges, free_port) -> None:
         bridge.start()
         bridge.wait_published()
         assert _wait_state(client, ConnectionState.INCOMPATIBLE, 2.0)
+        deadline = time.monotonic() + 2.0  # the state turns at the first; the rest may trail
+        while client.stats.frames_incompatible < 5 and time.monotonic() < deadline:
+            time.sleep(0.02)
         assert client.latest() is None
         assert client.stats.frames_incompatible == 5
         with pytest.raises(IncompatibleSchema, match="newer wire schema"):

@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         while args.start_file and not os.path.exists(args.start_file):
             time.sleep(0.01)
         deadline = time.monotonic() + 5.0  # a subscriber's declaration may trail its connection
-        while args.frames and not publisher.matching_status:
+        while args.frames and not publisher.matching_status.matching:
             if time.monotonic() > deadline:
                 break
             time.sleep(0.01)
