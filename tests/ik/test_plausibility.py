@@ -146,16 +146,24 @@ def test_a_swap_the_residual_misses_is_caught_by_the_residual_rise():
     assert check_plausibility(sw, previous=prev, dt_s=MAX_TEMPORAL_DT_S * 2).ok
 
 
+def _a_swap_past_the_residual_tests(seed: int, a: str, b: str):
+    """``_two_frames(seed)`` with markers a and b exchanged in the next frame: the true
+    labeling passes ``check_labeling``, the exchange passes the residual and temporal tests.
+    Returns solver, previous result, its q, the exchanged markers and their solve.
+    """
+    solver, prev, q_before, x = _two_frames(seed)
+    res = solver.solve(x)
+    assert check_labeling(solver, x, res, previous=prev, dt_s=DT, start_q=q_before).ok
+    y = _swapped(x, solver.hand.markerset, a, b)
+    sw = solver.solve(y, commit=False)
+    assert is_plausible(sw) and check_plausibility(sw, previous=prev, dt_s=DT).ok
+    return solver, prev, q_before, y, sw
+
+
 def test_a_swap_only_the_alternative_labeling_reveals():
     # ring and pinky tips 24 mm apart: residual and residual rise pass, the true labeling
     # (the swap undone) fits far better
-    solver, prev, q_before, x = _two_frames(58)
-    ms = solver.hand.markerset
-    res = solver.solve(x)
-    assert check_labeling(solver, x, res, previous=prev, dt_s=DT, start_q=q_before).ok
-    y = _swapped(x, ms, "RingTip", "PinkyTip")
-    sw = solver.solve(y, commit=False)
-    assert is_plausible(sw) and check_plausibility(sw, previous=prev, dt_s=DT).ok
+    solver, prev, q_before, y, sw = _a_swap_past_the_residual_tests(58, "RingTip", "PinkyTip")
     q_after_commit = solver.q
     verdict = check_labeling(solver, y, sw, previous=prev, dt_s=DT, start_q=q_before)
     assert not verdict.ok and "RingTip and PinkyTip exchanged" in verdict.reason
@@ -175,13 +183,8 @@ def test_the_thumb_tip_is_exchanged_with_the_index_middle_and_ring_pips():
 def test_a_thumb_tip_taken_for_a_pip_only_the_thumb_alternative_reveals():
     # a closed hand, the thumb tip 9 mm from the index PIP: residual and residual rise pass
     # the exchange, no fingertip pair explains it, the thumb-tip-PIP alternative does
-    solver, prev, q_before, x = _two_frames(331)
+    solver, prev, q_before, y, sw = _a_swap_past_the_residual_tests(331, "ThumbTip", "IndexPIP")
     ms = solver.hand.markerset
-    res = solver.solve(x)
-    assert check_labeling(solver, x, res, previous=prev, dt_s=DT, start_q=q_before).ok
-    y = _swapped(x, ms, "ThumbTip", "IndexPIP")
-    sw = solver.solve(y, commit=False)
-    assert is_plausible(sw) and check_plausibility(sw, previous=prev, dt_s=DT).ok
     tips = tip_indices(solver)
     pairs = suspect_swaps(sw, y, tips, thumb_pairs=thumb_pip_pairs(solver))
     assert (ms.index("ThumbTip"), ms.index("IndexPIP")) in pairs
