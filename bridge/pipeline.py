@@ -315,7 +315,8 @@ class PinocchioIK:
     def check(self, markers_mm: np.ndarray) -> tuple[bool, float, Any]:
         """Solve; plausible when the solve passes ``bridge.ik.check_labeling``: the residual,
         the temporal tests against the last accepted pose (``frame_time_s`` apart) and, for a
-        fingertip that fits badly, the nearest fingertip exchanges solved as alternatives.
+        fingertip that fits badly, the most suspect exchanges of nearby fingertips and of the
+        thumb tip with a PIP solved as alternatives.
 
         Too few markers to solve says nothing against the labels: plausible, and the pose
         keeps the last good one (state ``too_few_markers``). A rejected labeling does not

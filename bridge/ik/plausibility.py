@@ -16,13 +16,14 @@ Three layers, each usable alone:
    (``RESIDUAL_INCREASE_MM``), and a joint that moved more than its group's limit
    (``JOINT_CHANGE_DEG``) within ``dt_s``.
 3. **Alternatives** (``check_labeling(solver, markers_mm, result, ...)``, needs the solver):
-   when a fingertip's residual is high (``SWAP_GATE_SIGMA``), the labelings with the two nearest
-   suspect fingertips exchanged are solved as well (``SWAP_ALTERNATIVES`` solves at most,
-   ``commit=False``), and the one with the thumb tip exchanged with the most suspect index,
-   middle or ring PIP (``THUMB_PIP_JOINTS``); a labeling that one of them explains better by
-   more than ``SWAP_MIN_GAIN`` (sum of squared per-marker sigma scores) is implausible. This is what
-   catches adjacent fingertips of a curled hand (10-25 mm apart, reachable by the model either
-   way, so that no absolute threshold separates them): the true labeling still fits better.
+   when a fingertip's residual is high (``SWAP_GATE_SIGMA``), the labelings with the two most
+   suspect pairs of nearby fingertips exchanged are solved as well (``SWAP_ALTERNATIVES``
+   solves at most, ``commit=False``), and the one with the thumb tip exchanged with the most
+   suspect index, middle or ring PIP (``THUMB_PIP_JOINTS``); a labeling that one of them
+   explains better by more than ``SWAP_MIN_GAIN`` (sum of squared per-marker sigma scores) is
+   implausible. This is what catches adjacent fingertips of a curled hand (10-25 mm apart,
+   reachable by the model either way, so that no absolute threshold separates them): the true
+   labeling still fits better.
 
 Every number comes from han2018 Users 1-3 (training users; User 4 is held out), derived by
 ``python -m bridge.evaluation.plausibility_fit`` (the temporal and alternative thresholds from
@@ -109,16 +110,18 @@ JOINT_CHANGE_EXPONENT = 0.7
 
 # -- alternatives --------------------------------------------------------------------------------
 TIP_JOINTS = ("thumb_tip", "index_tip", "middle_tip", "ring_tip", "pinky_tip")
-"""The joints whose markers ``check_labeling`` exchanges (``Marker.joint``)."""
+"""The joints whose markers ``check_labeling`` exchanges with each other (``Marker.joint``),
+and whose errors open its alternatives (``SWAP_GATE_SIGMA``)."""
 SWAP_GATE_SIGMA = 2.45
 """``check_labeling`` tries alternatives only when some fingertip is off by more than this many
 of its ``MARKER_SIGMA_MM`` (the 90th percentile over true labelings of Users 1-3 that pass the
 other tests: about one frame in ten costs the extra solves)."""
 SWAP_MAX_DISTANCE_MM = 35.0
-"""Only fingertips closer than this (mm) are exchanged: a swap of tips farther apart leaves a
-large residual and fails the residual test."""
+"""Only markers closer than this (mm) are exchanged (fingertips, and the thumb tip with a
+PIP): a swap of markers farther apart leaves a large residual and fails the residual test."""
 SWAP_ALTERNATIVES = 2
-"""At most this many alternatives (pairs of suspect fingertips) are solved per labeling."""
+"""At most this many pairs of suspect fingertips are solved per labeling, besides one thumb-tip-PIP
+pair (``THUMB_PIP_JOINTS``)."""
 THUMB_PIP_JOINTS = ("index_pip", "middle_pip", "ring_pip")
 """The joints whose markers ``check_labeling`` also exchanges with the thumb tip's, one pair at
 most per labeling beside the fingertip pairs: in a closed hand the thumb tip rests on these
@@ -346,26 +349,26 @@ def is_plausible(result: IKResult, rms_mm: float = PLAUSIBLE_RMS_MM,
                               dt_s=dt_s).ok
 
 
-_TIPS: dict[int, tuple[MarkerSet, np.ndarray, np.ndarray]] = {}
+_SWAP_INDICES: dict[int, tuple[MarkerSet, np.ndarray, np.ndarray]] = {}
 """id(marker set) -> (the set, its tip indices, its thumb-tip-PIP pairs): hashing a MarkerSet
 costs ~10 us a frame."""
 
 
 def tip_indices(solver: IKSolver) -> np.ndarray:
     """Indices of the fingertip markers (``TIP_JOINTS``) in the solver's marker set."""
-    return _indices(solver.hand.markerset)[0]
+    return _swap_indices(solver.hand.markerset)[0]
 
 
 def thumb_pip_pairs(solver: IKSolver) -> np.ndarray:
     """(K, 2) marker indices: the thumb tip with each ``THUMB_PIP_JOINTS`` marker of the
     solver's marker set (none without a thumb tip marker).
     """
-    return _indices(solver.hand.markerset)[1]
+    return _swap_indices(solver.hand.markerset)[1]
 
 
-def _indices(markerset: MarkerSet) -> tuple[np.ndarray, np.ndarray]:
+def _swap_indices(markerset: MarkerSet) -> tuple[np.ndarray, np.ndarray]:
     """(tip indices, thumb-tip-PIP pairs) of a marker set, cached by identity."""
-    known = _TIPS.get(id(markerset))
+    known = _SWAP_INDICES.get(id(markerset))
     if known is None or known[0] is not markerset:
         joints = [m.joint for m in markerset.markers]
         tips = np.array([i for i, j in enumerate(joints) if j in TIP_JOINTS], dtype=int)
@@ -374,9 +377,9 @@ def _indices(markerset: MarkerSet) -> tuple[np.ndarray, np.ndarray]:
                           if j in THUMB_PIP_JOINTS], dtype=int).reshape(-1, 2)
         tips.setflags(write=False)
         pairs.setflags(write=False)
-        if len(_TIPS) > 64:
-            _TIPS.clear()
-        known = _TIPS[id(markerset)] = (markerset, tips, pairs)
+        if len(_SWAP_INDICES) > 64:
+            _SWAP_INDICES.clear()
+        known = _SWAP_INDICES[id(markerset)] = (markerset, tips, pairs)
     return known[1], known[2]
 
 
@@ -394,10 +397,10 @@ def suspect_swaps(result: IKResult, markers_mm: np.ndarray, tips: np.ndarray,
                   n_alternatives: int = SWAP_ALTERNATIVES,
                   thumb_pairs: np.ndarray | None = None) -> list[tuple[int, int]]:
     """The marker pairs (indices) worth exchanging, most suspect first: none unless some
-    visible tip is off by more than gate_sigma sigma; then the pairs of visible tips closer
-    than max_distance_mm, ranked by the sum of their sigma scores, at most n_alternatives,
-    and after them the one of thumb_pairs (K, 2; ``thumb_pip_pairs``) ranked first by the
-    same rule, if any qualifies.
+    visible tip (of ``tips``) is off by more than gate_sigma sigma, or when n_alternatives <= 0;
+    then the pairs of visible tips closer than max_distance_mm, ranked by the sum of their
+    sigma scores, at most n_alternatives, and after them the one of thumb_pairs (K, 2;
+    ``thumb_pip_pairs``) ranked first by the same rule, if any qualifies.
     """
     err = np.asarray(result.marker_errors_mm, dtype=np.float64)
     sigma = _HAN19_SIGMA if len(err) == len(_HAN19_SIGMA) else np.full(len(err),
@@ -417,7 +420,9 @@ def suspect_swaps(result: IKResult, markers_mm: np.ndarray, tips: np.ndarray,
 
 def _ranked(pairs: list[tuple[int, int]], z: np.ndarray, vis: np.ndarray, x: np.ndarray,
             max_distance_mm: float) -> list[tuple[int, int]]:
-    """The pairs of visible markers closer than max_distance_mm, by their summed scores z."""
+    """The pairs of visible markers closer than max_distance_mm (mm), the highest summed
+    score z first; ties keep the order of pairs.
+    """
     ranked = [(z[a] + z[b], a, b) for a, b in pairs
               if vis[a] and vis[b] and np.linalg.norm(x[a] - x[b]) < max_distance_mm]
     ranked.sort(key=lambda r: -r[0])

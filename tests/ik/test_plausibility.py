@@ -180,6 +180,35 @@ def test_the_thumb_tip_is_exchanged_with_the_index_middle_and_ring_pips():
         ("ThumbTip", "IndexPIP"), ("ThumbTip", "MiddlePIP"), ("ThumbTip", "RingPIP")]
 
 
+def test_suspect_swaps_ranks_the_tip_pairs_then_adds_the_most_suspect_thumb_pair():
+    from types import SimpleNamespace
+
+    solver, *_ = _two_frames(0)
+    ms = solver.hand.markerset
+    i = {n: ms.index(n) for n in ("ThumbTip", "IndexPIP", "MiddlePIP", "RingPIP", "IndexTip",
+                                  "MiddleTip", "RingTip")}
+    err = np.zeros(19)
+    err[[i["ThumbTip"], i["MiddlePIP"], i["IndexPIP"], i["IndexTip"], i["MiddleTip"],
+         i["RingPIP"]]] = (10.0, 8.0, 2.0, 6.0, 1.0, 20.0)  # mm: the thumb tip off, MiddlePIP
+    # more than IndexPIP, RingPIP most but too far away to be exchanged
+    x = np.zeros((19, 3))
+    x[:, 0] = np.arange(19) * 100.0  # every marker far from every other ...
+    for name, at in (("ThumbTip", 0.0), ("IndexPIP", 5.0), ("MiddlePIP", 10.0),
+                     ("IndexTip", 15.0), ("MiddleTip", 20.0), ("RingPIP", 2000.0)):
+        x[i[name]] = (at, 0.0, 0.0)  # ... but these, all near the thumb tip but RingPIP
+    res = SimpleNamespace(marker_errors_mm=err, visible=np.ones(19, bool))
+    tips, thumb = tip_indices(solver), thumb_pip_pairs(solver)
+    # the tip pairs by summed sigma score, at most two; then MiddlePIP, which outranks IndexPIP
+    pairs = suspect_swaps(res, x, tips, thumb_pairs=thumb)
+    assert pairs == [(i["ThumbTip"], i["IndexTip"]), (i["ThumbTip"], i["MiddleTip"]),
+                     (i["ThumbTip"], i["MiddlePIP"])]
+    assert suspect_swaps(res, x, tips) == pairs[:2]
+    assert suspect_swaps(res, x, tips, thumb_pairs=np.zeros((0, 2), int)) == pairs[:2]
+    assert suspect_swaps(res, x, tips, n_alternatives=0, thumb_pairs=thumb) == []
+    err[i["ThumbTip"]] = err[i["IndexTip"]] = 0.0  # no fingertip off: no alternative at all
+    assert suspect_swaps(res, x, tips, thumb_pairs=thumb) == []
+
+
 def test_a_thumb_tip_taken_for_a_pip_only_the_thumb_alternative_reveals():
     # a closed hand, the thumb tip 9 mm from the index PIP: residual and residual rise pass
     # the exchange, no fingertip pair explains it, the thumb-tip-PIP alternative does
@@ -187,8 +216,7 @@ def test_a_thumb_tip_taken_for_a_pip_only_the_thumb_alternative_reveals():
     ms = solver.hand.markerset
     tips = tip_indices(solver)
     pairs = suspect_swaps(sw, y, tips, thumb_pairs=thumb_pip_pairs(solver))
-    assert (ms.index("ThumbTip"), ms.index("IndexPIP")) in pairs
-    assert all(a in tips and b in tips for a, b in pairs[:-1])  # the thumb pair comes last
+    assert pairs[-1] == (ms.index("ThumbTip"), ms.index("IndexPIP"))
     assert len(pairs) == len(suspect_swaps(sw, y, tips)) + 1  # one beside the tip pairs
     verdict = check_labeling(solver, y, sw, previous=prev, dt_s=DT, start_q=q_before)
     assert not verdict.ok and "ThumbTip and IndexPIP exchanged" in verdict.reason
