@@ -26,29 +26,29 @@ lint: install
 proto: install                      ## regenerate the protobuf bindings from proto/
 	$(BIN)/python -m bridge.wire.generate
 
+# each shipped network's training, once: run by `make models` and written into its model card
+PALMP_1 := train --method palmp --downsample stride --epochs 30 --threads 2 --out runs/palmp_s
+PALMP_2 := train --method palmp --downsample stride --epochs 12 --lr 5e-4 --threads 2 \
+  --init-from runs/palmp_s/best.pt --out runs/palmp_s2
+PCA_1   := train --method pca --downsample stride --epochs 30 --threads 2 --out runs/pca_s
+RPA_1   := train --method rpa --epochs 16 --threads 1 --out runs/rpa
+RPA_2   := train --method rpa --epochs 6 --lr 1e-3 --threads 2 --init-from runs/rpa/best.pt --out runs/rpa2
+RPA_3   := train --method rpa --epochs 8 --lr 5e-4 --threads 2 --init-from runs/rpa2/best.pt --out runs/rpa3
+RPA_4   := train --method rpa --epochs 20 --lr 5e-4 --threads 2 --init-from runs/rpa3/best.pt --out runs/rpa4
+RPA_5   := train --method rpa --epochs 14 --lr 3e-4 --threads 2 --init-from runs/rpa4/best.pt --out runs/rpa5
+PALMP_STEPS := PALMP_1 PALMP_2
+PCA_STEPS   := PCA_1
+RPA_STEPS   := RPA_1 RPA_2 RPA_3 RPA_4 RPA_5
+# the steps (names of the variables above) as one shell line, joined by &&
+card_command = $(patsubst %;,%,$(subst ; , && ,$(foreach s,$(1),handbridge $($(s));)))
+
 models:                             ## train and export the shipped models (hours on 2 CPU cores)
 	$(MAKE) install EXTRAS=train,dev
-	$(BIN)/handbridge train --method palmp --downsample stride --epochs 30 --threads 2 \
-	  --out runs/palmp_s
-	$(BIN)/handbridge train --method palmp --downsample stride --epochs 12 --lr 5e-4 \
-	  --threads 2 --init-from runs/palmp_s/best.pt --out runs/palmp_s2
-	$(BIN)/handbridge train --method pca --downsample stride --epochs 30 --threads 2 \
-	  --out runs/pca_s
-	$(BIN)/handbridge train --method rpa --epochs 16 --threads 1 --out runs/rpa
-	$(BIN)/handbridge train --method rpa --epochs 6 --lr 1e-3 --threads 2 \
-	  --init-from runs/rpa/best.pt --out runs/rpa2
-	$(BIN)/handbridge train --method rpa --epochs 8 --lr 5e-4 --threads 2 \
-	  --init-from runs/rpa2/best.pt --out runs/rpa3
-	$(BIN)/handbridge train --method rpa --epochs 20 --lr 5e-4 --threads 2 \
-	  --init-from runs/rpa3/best.pt --out runs/rpa4
-	$(BIN)/handbridge train --method rpa --epochs 14 --lr 3e-4 --threads 2 \
-	  --init-from runs/rpa4/best.pt --out runs/rpa5
-	$(BIN)/handbridge export runs/palmp_s2/best.pt --out models \
-	  --command "handbridge train --method palmp --downsample stride --epochs 30 --threads 2 --out runs/palmp_s && handbridge train --method palmp --downsample stride --epochs 12 --lr 5e-4 --threads 2 --init-from runs/palmp_s/best.pt --out runs/palmp_s2"
-	$(BIN)/handbridge export runs/pca_s/best.pt --out models \
-	  --command "handbridge train --method pca --downsample stride --epochs 30 --threads 2 --out runs/pca_s"
-	$(BIN)/handbridge export runs/rpa5/best.pt --out models \
-	  --command "handbridge train --method rpa --epochs 16 --threads 1 --out runs/rpa && handbridge train --method rpa --epochs 6 --lr 1e-3 --threads 2 --init-from runs/rpa/best.pt --out runs/rpa2 && handbridge train --method rpa --epochs 8 --lr 5e-4 --threads 2 --init-from runs/rpa2/best.pt --out runs/rpa3 && handbridge train --method rpa --epochs 20 --lr 5e-4 --threads 2 --init-from runs/rpa3/best.pt --out runs/rpa4 && handbridge train --method rpa --epochs 14 --lr 3e-4 --threads 2 --init-from runs/rpa4/best.pt --out runs/rpa5"
+	for s in $(foreach s,$(PALMP_STEPS) $(PCA_STEPS) $(RPA_STEPS),"$($(s))"); do \
+	  $(BIN)/handbridge $$s || exit 1; done
+	$(BIN)/handbridge export runs/palmp_s2/best.pt --out models --command "$(call card_command,$(PALMP_STEPS))"
+	$(BIN)/handbridge export runs/pca_s/best.pt --out models --command "$(call card_command,$(PCA_STEPS))"
+	$(BIN)/handbridge export runs/rpa5/best.pt --out models --command "$(call card_command,$(RPA_STEPS))"
 	$(BIN)/python -m bridge.train.quantize models models --methods palmp pca
 
 figures: install                    ## the README's labeling tables and plots (docs/figures)
