@@ -4,6 +4,8 @@ alone without a previous pose, the temporal tests with one, the alternative labe
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -181,8 +183,6 @@ def test_the_thumb_tip_is_exchanged_with_the_index_middle_and_ring_pips():
 
 
 def test_suspect_swaps_ranks_the_tip_pairs_then_adds_the_most_suspect_thumb_pair():
-    from types import SimpleNamespace
-
     solver, *_ = _two_frames(0)
     ms = solver.hand.markerset
     i = {n: ms.index(n) for n in ("ThumbTip", "IndexPIP", "MiddlePIP", "RingPIP", "IndexTip",
