@@ -109,7 +109,12 @@ class TrackerConfig:
     98.28 % right; demo replay, 2400 two-hand frames: a frame with a CNN call 3.36 -> 2.6-3.0 ms
     median, 99.12 -> 99.33 % right.
     ghost_gate_mm / ghost_recheck_frames: a point the CNN left unlabeled is not asked about
-    again while it stays within the gate of where it was, for that many frames at most.
+    again while it stays within the gate of where it was, for that many frames at most; the
+    solved hand model may still re-acquire it (``reacquire_gate_mm``: a real marker the CNN
+    or ``drop_worst`` took for a ghost). With that, User 4 capture2 98.60 -> 98.77 % right
+    (one hand 99.58 -> 99.59 %), 2 ghosts a frame 91.21 -> 91.29 %, ghosts lasting up to 60
+    frames 81.92 -> 82.25 %, the demo replay 99.33 % either way (``frame_cost``, two hands,
+    bursts). Asking the CNN again sooner (10 or 3 frames) gains nothing on capture2.
     min_points: a hand with fewer points that cannot be tracked is "too_few_markers" (the
     CNN is not asked). repair_markers: how many of the worst markers (by the check's marker
     errors) a rejected tracked labeling may permute before relabeling (0 or 1: no repair, the
@@ -159,8 +164,9 @@ class TrackerConfig:
     1.75 -> 0.67 % and 99.33 -> 99.25 % right on the demo replay; interpolated to 240 Hz
     1.71 -> 0.50 % and 99.46 -> 99.50 %; User 4 capture2 3.53 -> 1.98 % and 98.23 -> 97.90 %;
     with 2 ghosts a frame 91.25 -> 91.00 %; one hand 99.38 -> 99.29 %. Off by default: a
-    labeling the check caught goes out for a frame (capture2 loses a third of a point; 0.43
-    points, 98.60 -> 98.17 %, since the check's thumb-tip-PIP alternative).
+    labeling the check caught goes out for a frame (capture2 loses a third of a point; 0.42
+    points, 98.77 -> 98.35 %, since the check's thumb-tip-PIP alternative and the ghost
+    memory's re-acquire).
     scratch_method: a relabel from scratch (a new or lost hand: no tracked labels to keep)
     first takes this method's labeling and keeps it when the check passes; otherwise
     ``method`` and ``retry_method`` follow as before, within ``max_cnn_calls`` not counting
@@ -465,9 +471,11 @@ class HandTracker:
                 if np.count_nonzero(carried >= 0) == self.n_labels:
                     pending[:] = False  # every label carried: the rest are ghosts, no CNN
                 found = carried
-                if (np.count_nonzero(pending) and self._model_mm is not None
+                if ((np.count_nonzero(pending) or ghost.any()) and self._model_mm is not None
                         and cfg.reacquire_gate_mm > 0):
-                    found, pending, unexplained = self._reacquire(pts, carried, pending, previous)
+                    found, rest, unexplained = self._reacquire(pts, carried, pending | ghost,
+                                                               previous)
+                    pending, unexplained = rest & ~ghost, unexplained & ~ghost
                     self._unexplained = pts[unexplained]
                 if np.count_nonzero(pending) and n >= cfg.min_points:
                     labels, method = self._relabel_pending(pts, found, unexplained)

@@ -560,6 +560,32 @@ def test_a_model_too_far_from_the_reappearing_markers_leaves_them_to_the_cnn(
     assert back.cnn_calls == 1 and np.array_equal(back.labels, truth)
 
 
+def test_a_marker_the_cnn_took_for_a_ghost_is_reacquired_once_the_model_places_it(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][250:290].copy()  # the pinky tip slow from frame 26 on
+    frames[16:26, [15]] = np.nan
+    model = TruthModel(demo_frames["right"][250:290])
+    model.frames = model.frames.copy()
+    model.frames[:26, 15] += 12.0  # its place 21 mm off until it is back: the CNN decides
+    truth_labeler.wrong = lambda labels, method: np.where(labels == 15, -1, labels)
+    tracker = HandTracker(truth_labeler.label, "right", 19, check=model.check,
+                          model_markers=model.model_markers)
+    rng = np.random.default_rng(4)
+    results = []
+    for f, frame in enumerate(frames):
+        model.frame = f
+        if f == 27:
+            truth_labeler.wrong = None
+        pts, truth = cloud(frame, rng)
+        truth_labeler.truth, truth_labeler.points = truth, pts
+        results.append((tracker.update(pts, f * DT_NS), truth))
+    back, truth = results[26]
+    assert back.cnn_calls == 1 and np.count_nonzero(back.labels < 0) == 1  # taken for a ghost
+    assert results[27][0].cnn_calls == 0  # within the ghost gate: the CNN is not asked again
+    assert all(np.array_equal(r.labels, t) for r, t in results[27:])  # the model places it
+
+
 def far_ghost(frame, mm=70.0):
     """(1, 3) mm: a point `mm` off the hand's centroid along its thinnest axis (off the palm
     or the back of the hand), more than 40 mm from every marker.
