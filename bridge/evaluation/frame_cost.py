@@ -5,7 +5,7 @@
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
                                            [--ghosts G] [--ghost-life N] [--rate HZ] [--defer]
                                            [--data DIR ... --calibration FILE] [--repeats R]
-                                           [--models DIR]
+                                           [--models DIR] [--pace-ms MS [--pace-busy]]
 
 Replays the shipped demo recording (han2018 User 4) through the bridge's Pipeline with the
 shipped models and each hand's shipped IK calibration, the way the service's worker does
@@ -17,6 +17,12 @@ times: the same frames, bursts and labels on every run. ``--rate HZ`` replays th
 interpolated to that rate (``ReplayConfig.resample_hz``, as ``handbridge bench --resample``).
 ``--defer`` turns ``TrackerConfig.defer_confirmation`` on: a frame's time then ends with its
 encoding, and the relabels it deferred (``Pipeline.confirm``, run right after) are printed apart.
+
+``--pace-ms MS`` pauses MS before each frame, outside its time (asleep; ``--pace-busy``: in a
+busy loop), as in the service, where frames arrive every 4.2 ms at 240 Hz and the machine
+does other work in between. On the development VM a two-hand tracking frame costs 50-75 %
+more that way, busy loop or not, so the in-process figures without it are the code's best
+case (the measurements: docs/measurements.md).
 
 ``--models DIR`` labels with the networks in DIR (a candidate's, as ``handbridge eval
 --models``). ``--repeats R`` replays R times and keeps, frame by frame, the times of the
@@ -37,7 +43,7 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -61,11 +67,12 @@ if TYPE_CHECKING:  # bridge.labeling imports ONNX Runtime (about 1 s): only wher
 
 def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
             ghost_life: int = 1, rate_hz: float | None = None,
-            defer: bool = False, models: Path | None = None) -> dict[str, np.ndarray]:
+            defer: bool = False, models: Path | None = None,
+            pace: Pace | None = None) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
     whether every marker was labeled right: the demo recording (interpolated to rate_hz;
     None: as recorded), looped to `frames` frames, labeled by the networks in models (None:
-    the shipped ones).
+    the shipped ones), with pace's pause before each frame (None: none).
     """
     sides = demo_sides(hands)
     calibrations = {s: str(p) for s, p in demo_calibrations(sides).items()}
@@ -74,13 +81,13 @@ def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
                                                   ghosts=ghosts, ghost_life_frames=ghost_life,
                                                   resample_hz=rate_hz))
     return _replay(_pipeline(sides, calibrations, _labeler(models), defer), source,
-                   frames)
+                   frames, pace)
 
 
 def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts: bool,
                        ghosts: int = 0, ghost_life: int = 1, rate_hz: float | None = None,
-                       defer: bool = False,
-                       models: Path | None = None) -> dict[str, np.ndarray]:
+                       defer: bool = False, models: Path | None = None,
+                       pace: Pace | None = None) -> dict[str, np.ndarray]:
     """``measure`` over each group of recordings (one file per hand, sides from the names),
     each replayed once through a fresh Pipeline, the results concatenated.
     """
@@ -96,7 +103,8 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
                                                              ghosts=ghosts,
                                                              ghost_life_frames=ghost_life,
                                                              resample_hz=rate_hz))
-        parts.append(_replay(_pipeline(sides, calibrations, labeler, defer), source, None))
+        parts.append(_replay(_pipeline(sides, calibrations, labeler, defer), source, None,
+                             pace))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
@@ -134,12 +142,32 @@ def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str], labeler: Lab
                     side_fn=labeler.sides_of)
 
 
-def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None) -> dict[str, np.ndarray]:
+class Pace(NamedTuple):
+    """A pause before each frame, outside its time: ``seconds`` asleep, or spent in a busy
+    loop (``busy``), as frames that arrive at a rate leave the machine to others in between.
+    """
+
+    seconds: float
+    busy: bool = False
+
+    def wait(self) -> None:
+        if not self.busy:
+            time.sleep(self.seconds)
+            return
+        end = time.perf_counter() + self.seconds
+        while time.perf_counter() < end:
+            pass
+
+
+def _replay(pipe: Pipeline, source: ReplaySource, frames: int | None,
+            pace: Pace | None = None) -> dict[str, np.ndarray]:
     """Run the source's frames (the first `frames`; None: all) through pipe, as ``measure``."""
     total, ik_part, cnn, correct, after, confirmed = [], [], [], [], [], []
     for k, frame in enumerate(source):
         if frames is not None and k >= frames:
             break
+        if pace is not None:
+            pace.wait()
         data = encode_marker_frame(frame.points_mm, "cost", frame.frame_number,
                                    frame.timestamp_ns)
         ik_before = pipe.ik_totals()[1]
@@ -199,11 +227,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
     p.add_argument("--models", type=Path, metavar="DIR",
                    help="the labeling networks' folder (default: the shipped models/)")
+    p.add_argument("--pace-ms", type=float, default=0.0, metavar="MS",
+                   help="sleep MS before each frame, untimed (frames arriving at a rate)")
+    p.add_argument("--pace-busy", action="store_true",
+                   help="with --pace-ms: wait in a busy loop instead of asleep")
     p.add_argument("--repeats", type=int, default=1, metavar="R",
                    help="replay R times and keep each frame's fastest (a noisy machine)")
     args = p.parse_args(argv)
     if args.repeats < 1:
         p.error("--repeats must be at least 1")
+    if args.pace_ms < 0:
+        p.error("--pace-ms must be >= 0")
+    pace = Pace(args.pace_ms * 1e-3, args.pace_busy) if args.pace_ms > 0 else None
     if args.calibration and not args.data:
         p.error("--calibration goes with --data (the demo uses its own calibrations)")
     if args.data:
@@ -214,11 +249,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
         runs = [measure_recordings(groups, args.calibration, args.occlusion_bursts,
                                    args.ghosts, args.ghost_life, args.rate, args.defer,
-                                   args.models)
+                                   args.models, pace)
                 for _ in range(args.repeats)]
     else:
         runs = [measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
-                        args.ghost_life, args.rate, args.defer, args.models)
+                        args.ghost_life, args.rate, args.defer, args.models, pace)
                 for _ in range(args.repeats)]
     r = fastest(runs)
     if len(runs) > 1:

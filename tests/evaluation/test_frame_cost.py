@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
-from bridge.evaluation.frame_cost import fastest, hand_groups, measure, measure_recordings
+from bridge.evaluation.frame_cost import Pace, fastest, hand_groups, measure, measure_recordings
 from bridge.labeling.model import DEFAULT_MODELS
 
 
@@ -31,6 +33,18 @@ def test_deferred_relabels_leave_the_frame_and_run_after_it():
     assert now["cnn"][193:196].all() and not now["confirmed"].any()
     assert not later["cnn"][193:196].any() and later["confirmed"][193:196].all()
     assert (later["after"][later["confirmed"]] > 0).all()
+
+
+@pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
+@pytest.mark.parametrize("busy", [False, True])
+def test_a_paced_replay_waits_before_each_frame_outside_its_time(busy):
+    start = time.perf_counter()
+    paced = measure(20, 1, bursts=False, pace=Pace(0.01, busy))
+    elapsed = time.perf_counter() - start
+    plain = measure(20, 1, bursts=False)
+    assert elapsed >= 20 * 0.01
+    assert paced["total"].sum() * 1e-9 < elapsed - 20 * 0.01  # the pauses are not timed
+    assert (paced["correct"] == plain["correct"]).all() and (paced["cnn"] == plain["cnn"]).all()
 
 
 @pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
