@@ -134,7 +134,7 @@ class _CnnShare:
     means the IK check rejects the tracked labelings, mostly because the hand calibration is
     not this user's (demo replay, 2,400 two-hand frames: 2 % with each hand's calibration,
     44 % with the population default), or ghosts (the publisher's 2 ghosts lasting up to 60
-    frames: the CNN on 23 % of frames, points left unlabeled in 99 %).
+    frames: the CNN on 26 % of frames, points left unlabeled in 99 %).
     """
 
     def __init__(self, window: int = 600, limit: float = 0.2) -> None:

@@ -20,9 +20,10 @@ encoding, and the relabels it deferred (``Pipeline.confirm``, run right after) a
 
 ``--pace-ms MS`` pauses MS before each frame, outside its time (asleep; ``--pace-busy``: in a
 busy loop), as in the service, where frames arrive every 4.2 ms at 240 Hz and the machine
-does other work in between. On the development VM a two-hand tracking frame costs 50-75 %
-more that way, busy loop or not, so the in-process figures without it are the code's best
-case (the measurements: docs/measurements.md).
+does other work in between. On the development VM a two-hand tracking frame cost 0.84-1.09
+ms that way against 0.45-0.47 ms back to back, 0.62-0.72 ms after a busy loop, so the
+in-process figures without it are the code's best case (``docs/bench/pace_1221/``, the
+README's "The 2.5 ms p99").
 
 ``--models DIR`` labels with the networks in DIR (a candidate's, as ``handbridge eval
 --models``). ``--repeats R`` replays R times and keeps, frame by frame, the times of the
@@ -41,6 +42,7 @@ two-hand sequences, 12,814 frames; the demo is the first 300 of sequence 8).
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
@@ -228,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--models", type=Path, metavar="DIR",
                    help="the labeling networks' folder (default: the shipped models/)")
     p.add_argument("--pace-ms", type=float, default=0.0, metavar="MS",
-                   help="sleep MS before each frame, untimed (frames arriving at a rate)")
+                   help="pause MS before each frame, untimed (frames arriving at a rate)")
     p.add_argument("--pace-busy", action="store_true",
                    help="with --pace-ms: wait in a busy loop instead of asleep")
     p.add_argument("--repeats", type=int, default=1, metavar="R",
@@ -236,8 +238,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.repeats < 1:
         p.error("--repeats must be at least 1")
-    if args.pace_ms < 0:
-        p.error("--pace-ms must be >= 0")
+    if not (math.isfinite(args.pace_ms) and args.pace_ms >= 0):
+        p.error("--pace-ms must be a finite number >= 0")
+    if args.pace_busy and not args.pace_ms:
+        p.error("--pace-busy goes with --pace-ms")
     pace = Pace(args.pace_ms * 1e-3, args.pace_busy) if args.pace_ms > 0 else None
     if args.calibration and not args.data:
         p.error("--calibration goes with --data (the demo uses its own calibrations)")

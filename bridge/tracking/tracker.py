@@ -383,7 +383,8 @@ class HandTracker:
         self._t_ns: int | None = None
         self._ghosts = np.empty((0, 3))
         self._ghost_age = 0
-        self._unexplained = _NO_POINTS  # last frame's points the hand model could not explain
+        # last frame's pending points (not remembered ghosts) the hand model could not explain
+        self._unexplained = _NO_POINTS
         self._snapshot: np.ndarray | None = None
         self._frames_since_snapshot = 0
         self._deferred: _Deferred | None = None  # a rejected tracked labeling to confirm
@@ -471,10 +472,13 @@ class HandTracker:
                 if np.count_nonzero(carried >= 0) == self.n_labels:
                     pending[:] = False  # every label carried: the rest are ghosts, no CNN
                 found = carried
-                if ((np.count_nonzero(pending) or ghost.any()) and self._model_mm is not None
-                        and cfg.reacquire_gate_mm > 0):
+                free_labels = np.count_nonzero(carried >= 0) < self.n_labels
+                if ((np.count_nonzero(pending) or (ghost.any() and free_labels))
+                        and self._model_mm is not None and cfg.reacquire_gate_mm > 0):
+                    # remembered ghosts may take a label the model places at them, after the
+                    # pending points; those it does not place stay ghosts (not unexplained)
                     found, rest, unexplained = self._reacquire(pts, carried, pending | ghost,
-                                                               previous)
+                                                               previous, second=ghost)
                     pending, unexplained = rest & ~ghost, unexplained & ~ghost
                     self._unexplained = pts[unexplained]
                 if np.count_nonzero(pending) and n >= cfg.min_points:
@@ -655,14 +659,17 @@ class HandTracker:
         return None
 
     def _reacquire(self, pts: np.ndarray, carried: np.ndarray, pending: np.ndarray,
-                   previous: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   previous: np.ndarray, second: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """What the solved hand model says of the pending points: (labels with the points
         unambiguously near a free label's modelled place re-acquired, the points still
         pending, the points it cannot explain).
 
         A point cannot be explained when it is farther than ``ghost_model_mm`` from every
         free label's modelled place, unless it persists: it lies within ``ghost_persist_mm``
-        of a point unexplained in the previous frame (`previous`, (K, 3) mm).
+        of a point unexplained in the previous frame (`previous`, (K, 3) mm). second: (N,)
+        bool, pending points that take a label only where no other pending point does (the
+        remembered ghosts).
         """
         cfg = self.config
         has = carried >= 0
@@ -678,7 +685,10 @@ class HandTracker:
         d2 = _sq_dist(pts[idx], model)  # (pending, M)
         gate2 = cfg.reacquire_gate_mm**2
         sub = d2[:, free]
-        r, c = linear_sum_assignment(np.where(sub <= gate2, sub, _BIG))
+        cost = np.where(sub <= gate2, sub, _BIG)
+        if second is not None and second[idx].any():
+            cost[second[idx]] += gate2 + 1.0  # dearer than any first-choice match in the gate
+        r, c = linear_sum_assignment(cost)
         near = sub[r, c] <= gate2
         r, c = r[near], c[near]
         others = d2.copy()

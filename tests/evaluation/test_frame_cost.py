@@ -38,13 +38,24 @@ def test_deferred_relabels_leave_the_frame_and_run_after_it():
 @pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
 @pytest.mark.parametrize("busy", [False, True])
 def test_a_paced_replay_waits_before_each_frame_outside_its_time(busy):
-    start = time.perf_counter()
-    paced = measure(20, 1, bursts=False, pace=Pace(0.01, busy))
-    elapsed = time.perf_counter() - start
-    plain = measure(20, 1, bursts=False)
-    assert elapsed >= 20 * 0.01
-    assert paced["total"].sum() * 1e-9 < elapsed - 20 * 0.01  # the pauses are not timed
+    def timed(pace):
+        start = time.perf_counter()
+        return measure(20, 1, bursts=False, pace=pace), time.perf_counter() - start
+
+    plain, t_plain = timed(None)
+    paced, t_paced = timed(Pace(0.02, busy))
+    assert t_paced - t_plain >= 20 * 0.02 * 0.75  # it paused (0.4 s in all)
+    assert np.median(paced["total"]) < 0.02 * 1e9  # but not inside a frame's time
     assert (paced["correct"] == plain["correct"]).all() and (paced["cnn"] == plain["cnn"]).all()
+
+
+def test_pacing_options_are_checked(capsys):
+    from bridge.evaluation.frame_cost import main
+
+    for argv in (["--pace-ms", "nan"], ["--pace-ms", "-1"], ["--pace-busy"]):
+        with pytest.raises(SystemExit):
+            main(argv)
+        assert "--pace" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")

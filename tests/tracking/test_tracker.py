@@ -563,27 +563,49 @@ def test_a_model_too_far_from_the_reappearing_markers_leaves_them_to_the_cnn(
 def test_a_marker_the_cnn_took_for_a_ghost_is_reacquired_once_the_model_places_it(
     truth_labeler, demo_frames
 ):
-    frames = demo_frames["right"][250:290].copy()  # the pinky tip slow from frame 26 on
-    frames[16:26, [15]] = np.nan
+    frames = demo_frames["right"][250:290].copy()
+    frames[16:26, [15]] = np.nan  # the pinky tip hidden, back at frame 26
+    assert np.linalg.norm(frames[27, 15] - frames[26, 15]) < TrackerConfig().ghost_gate_mm
     model = TruthModel(demo_frames["right"][250:290])
     model.frames = model.frames.copy()
     model.frames[:26, 15] += 12.0  # its place 21 mm off until it is back: the CNN decides
-    truth_labeler.wrong = lambda labels, method: np.where(labels == 15, -1, labels)
     tracker = HandTracker(truth_labeler.label, "right", 19, check=model.check,
                           model_markers=model.model_markers)
     rng = np.random.default_rng(4)
     results = []
     for f, frame in enumerate(frames):
         model.frame = f
-        if f == 27:
-            truth_labeler.wrong = None
+        truth_labeler.wrong = (lambda labels, method: np.where(labels == 15, -1, labels)
+                               ) if f == 26 else None  # the CNN takes it for a ghost
         pts, truth = cloud(frame, rng)
         truth_labeler.truth, truth_labeler.points = truth, pts
         results.append((tracker.update(pts, f * DT_NS), truth))
+    assert all(np.array_equal(r.labels, t) for r, t in results[:26])
     back, truth = results[26]
     assert back.cnn_calls == 1 and np.count_nonzero(back.labels < 0) == 1  # taken for a ghost
     assert results[27][0].cnn_calls == 0  # within the ghost gate: the CNN is not asked again
     assert all(np.array_equal(r.labels, t) for r, t in results[27:])  # the model places it
+
+
+def test_a_reappearing_marker_takes_its_label_before_a_remembered_ghost_does(
+    truth_labeler, demo_frames
+):
+    frames = demo_frames["right"][250:290].copy()
+    frames[16:26, [15]] = np.nan  # the pinky tip hidden, back at frame 26
+    back = demo_frames["right"][276, 15]
+    away = np.array([0.0, 0.0, 1.0])
+    ghost = back + 14.0 * away  # a static ghost from frame 18 on, remembered from frame 19
+    model = TruthModel(demo_frames["right"][250:290])
+    model.frames = model.frames.copy()
+    model.frames[:25, 15] += 60.0  # nowhere near until frame 25, then 10 mm off the marker,
+    model.frames[25, 15] = back + 10.0 * away  # 4 mm off the ghost
+    results = track_with_model(model, truth_labeler, frames,
+                               {f: ghost[None] for f in range(18, 40)},
+                               np.random.default_rng(8))
+    assert all(np.array_equal(r.labels, t) for r, t in results[:26])
+    assert results[19][0].cnn_calls == 1  # the ghost persisted: the CNN left it unlabeled
+    got, truth = results[26]
+    assert got.cnn_calls == 0 and np.array_equal(got.labels, truth)  # the marker, not the ghost
 
 
 def far_ghost(frame, mm=70.0):
