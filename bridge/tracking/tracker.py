@@ -111,7 +111,9 @@ class TrackerConfig:
     ghost_gate_mm / ghost_recheck_frames: a point the CNN left unlabeled is not asked about
     again while it stays within the gate of where it was, for that many frames at most; the
     solved hand model may still re-acquire it (``reacquire_gate_mm``: a real marker the CNN
-    or ``drop_worst`` took for a ghost). With that, User 4 capture2 98.60 -> 98.77 % right
+    or ``drop_worst`` took for a ghost), after the points that reappear, which take a label
+    first (a real ghost next to a hidden marker's modelled place may then take that label
+    and, when the check rejects it, cost a relabel the memory used to save). With that, User 4 capture2 98.60 -> 98.77 % right
     (one hand 99.58 -> 99.59 %), 2 ghosts a frame 91.21 -> 91.29 %, ghosts lasting up to 60
     frames 81.92 -> 82.25 %, the demo replay 99.33 % either way (``frame_cost``, two hands,
     bursts). Asking the CNN again sooner (10 or 3 frames) gains nothing on capture2.
