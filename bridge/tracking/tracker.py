@@ -138,7 +138,11 @@ class TrackerConfig:
     test: 68.2 -> 89.5 % right, the CNN on 65 -> 9.8 % of frames (20 mm: 91.5 %, 40 mm: 81.6
     %); without ghosts 99.33 % either way; User 4 capture2 with bursts (12,814 frames, no
     ghosts): 98.28 -> 98.19 % (a marker back from a long burst far from its modelled place waits
-    a frame; 20 mm: 98.16 %, 40 mm: 98.24 %).
+    a frame; 20 mm: 98.16 %, 40 mm: 98.24 %). Tried and not kept (2026-12-21, capture2 98.77 %
+    with the test): waiting only while ghosts flicker (an unexplained point of the last 5 s
+    vanished the frame after): capture2 98.81 %, but 2 ghosts lasting up to 60 frames call
+    the CNN on 29.1 instead of 25.8 % of frames (the test off: 98.84 %, 2 ghosts a frame
+    86.7 % right with the CNN on 51 %).
     drop_worst: when every labeling fails the check, the cheapest one is tried again with its
     worst-fitting point unlabeled, one point at a time up to this many (a ghost the CNN took
     for a hidden marker), before the frame counts as implausible (demo replay with bursts and
