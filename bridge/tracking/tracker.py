@@ -113,10 +113,11 @@ class TrackerConfig:
     solved hand model may still re-acquire it (``reacquire_gate_mm``: a real marker the CNN
     or ``drop_worst`` took for a ghost), after the points that reappear, which take a label
     first (a real ghost next to a hidden marker's modelled place may then take that label
-    and, when the check rejects it, cost a relabel the memory used to save). With that, User 4 capture2 98.60 -> 98.77 % right
-    (one hand 99.58 -> 99.59 %), 2 ghosts a frame 91.21 -> 91.29 %, ghosts lasting up to 60
-    frames 81.92 -> 82.25 %, the demo replay 99.33 % either way (``frame_cost``, two hands,
-    bursts). Asking the CNN again sooner (10 or 3 frames) gains nothing on capture2.
+    and, when the check rejects it, cost a relabel the memory used to save). With that, User
+    4 capture2 98.60 -> 98.77 % right (one hand 99.58 -> 99.59 %), 2 ghosts a frame 91.21 ->
+    91.29 %, ghosts lasting up to 60 frames 81.92 -> 82.25 %, the demo replay 99.33 % either
+    way (``frame_cost``, two hands, bursts). Asking the CNN again sooner (10 or 3 frames)
+    gains nothing on capture2.
     min_points: a hand with fewer points that cannot be tracked is "too_few_markers" (the
     CNN is not asked). repair_markers: how many of the worst markers (by the check's marker
     errors) a rejected tracked labeling may permute before relabeling (0 or 1: no repair, the
@@ -475,11 +476,11 @@ class HandTracker:
                     # relabel after a rejection relabels them (no partial relabel first)
                     carried = np.where(pending, released, carried)
                     doubted, pending = pending, np.zeros(n, dtype=bool)
-                if np.count_nonzero(carried >= 0) == self.n_labels:
+                every_label = np.count_nonzero(carried >= 0) == self.n_labels
+                if every_label:
                     pending[:] = False  # every label carried: the rest are ghosts, no CNN
                 found = carried
-                free_labels = np.count_nonzero(carried >= 0) < self.n_labels
-                if ((np.count_nonzero(pending) or (ghost.any() and free_labels))
+                if ((np.count_nonzero(pending) or (ghost.any() and not every_label))
                         and self._model_mm is not None and cfg.reacquire_gate_mm > 0):
                     # remembered ghosts may take a label the model places at them, after the
                     # pending points; those it does not place stay ghosts (not unexplained)
