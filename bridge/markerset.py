@@ -64,6 +64,14 @@ class MarkerSet:
         a, b, c = (self.index(n) for n in self.triad)
         return a, b, c
 
+    @property
+    def finger_groups(self) -> tuple[int, ...]:
+        """Per marker, the index of its finger (the first word of its joint: thumb, index,
+        ..., wrist) in order of first appearance.
+        """
+        fingers = list(dict.fromkeys(m.joint.split("_")[0] for m in self.markers))
+        return tuple(fingers.index(m.joint.split("_")[0]) for m in self.markers)
+
     def indices_on(self, segment: str) -> list[int]:
         """Label indices of the markers attached to a segment."""
         return [i for i, m in enumerate(self.markers) if m.segment == segment]

@@ -86,7 +86,8 @@ class _SourceHands:
                            check=self.iks[s].check if s in self.iks else None,
                            marker_errors=getattr(self.iks.get(s), "marker_errors", None),
                            model_markers=getattr(self.iks.get(s), "model_markers", None),
-                           anchors=tuple(markerset.triad_indices))
+                           anchors=tuple(markerset.triad_indices),
+                           groups=markerset.finger_groups)
             for s in settings.sides
         }
         self.scene = SceneTracker(HandSplitter(settings.split, side_fn), trackers)

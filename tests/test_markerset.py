@@ -16,6 +16,18 @@ def test_default_is_the_han2018_glove():
     assert all(30 < s < 40 for s in ms.triad_sides_mm)
 
 
+def test_finger_groups_put_each_finger_and_the_wrist_together():
+    ms = default_markerset()
+    groups = ms.finger_groups
+    by_group = {}
+    for name, g in zip(ms.names, groups, strict=True):
+        by_group.setdefault(g, []).append(name)
+    assert list(by_group.values()) == [
+        ["ThumbCMC", "ThumbMCP", "ThumbIP", "ThumbTip"], ["IndexMCP", "IndexPIP", "IndexTip"],
+        ["MiddleMCP", "MiddlePIP", "MiddleTip"], ["RingMCP", "RingPIP", "RingTip"],
+        ["PinkyMCP", "PinkyPIP", "PinkyTip"], ["BackHand1", "BackHand2", "BackHand3"]]
+
+
 def test_unknown_marker_lists_the_marker_set():
     with pytest.raises(UnknownMarker, match="unknown marker 'Wrist'.*ThumbCMC"):
         default_markerset().index("Wrist")

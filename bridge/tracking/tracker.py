@@ -20,8 +20,9 @@ so is one that agrees with it on every label but those the shape test doubted. W
 labeling fails, the partial relabel is tried without the worst of its new labels, then the
 cheapest labeling without its worst-fitting points; a hand's frame calls the CNN at most
 ``max_cnn_calls`` times. With ``defer_confirmation`` a rejected tracked labeling is returned at
-once and that relabel waits for ``confirm()`` (after the frame is published). Positions are
-millimetres in the tracker's right-handed frame; times nanoseconds.
+once and that relabel waits for ``confirm()`` (after the frame is published); so is one
+rejected for the same finger shortly after the CNN outvoted the check (``agreement_hold_s``).
+Positions are millimetres in the tracker's right-handed frame; times nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -174,6 +175,22 @@ class TrackerConfig:
     labeling the check caught goes out for a frame (capture2 loses a third of a point; 0.42
     points, 98.77 -> 98.35 %, since the check's thumb-tip-PIP alternative and the ghost
     memory's re-acquire).
+    agreement_hold_s: after the CNN agreed with a tracked labeling the check rejected (two
+    labelings outvote the check: a pose the calibration fits badly, or a glitch of the
+    tracker's reconstruction), a rejected tracked labeling whose worst-fitting marker is on
+    the same finger (``HandTracker`` groups) goes out at once, for this long after the last
+    agreement (tracker time), deferred as with ``defer_confirmation``: the CNN confirms it
+    after the frame is published, and each confirmation that agrees renews the hold (0: off).
+    ``frame_cost`` (two hands, bursts), off -> 0.05 s, frames with a CNN call in the frame and
+    frames right: the demo replay 1.75 -> 0.92 % and 99.33 -> 99.25 % (the fast pinky pass at
+    frames 193-196 of each loop, where the IK fits the true labels 5-9 mm RMS; one hand 1.71 ->
+    1.00 %, 99.21 -> 99.17 %; interpolated to 240 Hz 1.71 -> 0.58 %, 99.46 -> 99.44 %); User 4
+    capture2 3.67 -> 3.46 %, 98.77 -> 98.75 % (one hand 2.23 -> 2.04 %, 99.59 -> 99.58 %); 2
+    ghosts a frame 8.25 -> 7.75 %, 91.29 -> 91.17 %; ghosts lasting up to 60 frames 25.8 ->
+    17.0 %, 82.25 -> 81.92 %. 0.1 s: the same to 0.1 point. Tried and not kept: ending the
+    hold when a confirmation disagrees (the same frames right, the demo's CNN in 1.33 % of
+    frames); accepting the rejected labeling in the hold instead of deferring its check (the
+    demo's CNN 0.75 %, but 99.00 % right: tracking had swapped the pinky's labels).
     scratch_method: a relabel from scratch (a new or lost hand: no tracked labels to keep)
     first takes this method's labeling and keeps it when the check passes; otherwise
     ``method`` and ``retry_method`` follow as before, within ``max_cnn_calls`` not counting
@@ -217,6 +234,7 @@ class TrackerConfig:
     ghost_model_mm: float = 25.0
     ghost_persist_mm: float = 20.0
     scratch_method: str | None = "pca"
+    agreement_hold_s: float = 0.05
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -237,6 +255,9 @@ class TrackerConfig:
                      "ghost_model_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0.0 <= self.agreement_hold_s < float("inf"):
+            raise TrackerConfigError(
+                f"agreement_hold_s must be a finite number >= 0, got {self.agreement_hold_s!r}")
         if 0 < self.ghost_model_mm < self.reacquire_gate_mm:
             raise TrackerConfigError(
                 f"ghost_model_mm must be 0 (off) or at least reacquire_gate_mm "
@@ -357,7 +378,8 @@ class HandTracker:
     keeps from tracking: PalmP then needs no triad search, nor Multi's 20 views when a triad
     marker is hidden (demo replay with bursts, 2400 frames: the time over a 240 Hz frame's
     budget 39 -> 8 ms with two hands, 66 -> 27 ms with one, 99.12 % / 99.42 % of frames right
-    either way).
+    either way). groups: (M,) the finger of each label (``MarkerSet.finger_groups``; None: each
+    label its own), for ``agreement_hold_s``.
     """
 
     def __init__(
@@ -370,6 +392,7 @@ class HandTracker:
         marker_errors: Callable[[Any], np.ndarray] | None = None,
         model_markers: Callable[[Any], np.ndarray | None] | None = None,
         anchors: tuple[int, ...] = (),
+        groups: tuple[int, ...] | None = None,
     ) -> None:
         if side not in SIDES:
             raise TrackerConfigError(f"side must be one of {SIDES}, got {side!r}")
@@ -381,6 +404,11 @@ class HandTracker:
         self.marker_errors = marker_errors
         self.model_markers = model_markers
         self.anchors = np.array(anchors, dtype=np.int64)
+        self.groups = (np.arange(n_labels) if groups is None
+                       else np.array(groups, dtype=np.int64))
+        if self.groups.shape != (n_labels,):
+            raise TrackerConfigError(f"groups must give one group per label ({n_labels}), "
+                                     f"got {len(self.groups)}")
         self._model_mm: np.ndarray | None = None
         self._compiled = shape_backend(self.config) == "compiled"
         self._shape = _ShapeStats(n_labels, self.config.shape_horizon, self._compiled)
@@ -395,6 +423,7 @@ class HandTracker:
         self._snapshot: np.ndarray | None = None
         self._frames_since_snapshot = 0
         self._deferred: _Deferred | None = None  # a rejected tracked labeling to confirm
+        self._agreed: tuple[int, int] | None = None  # (until tracker time ns, finger group)
         self.behind = False
         """Whether other frames wait behind this one (the service's queue; the pipeline sets it
         per frame): the CNN cap is then ``max_cnn_calls_behind``."""
@@ -409,6 +438,7 @@ class HandTracker:
         self._unexplained = _NO_POINTS
         self._model_mm = None
         self._deferred = None
+        self._agreed = None
 
     @property
     def tracked(self) -> np.ndarray:
@@ -509,7 +539,9 @@ class HandTracker:
                     labels, payload = fixed
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload,
                                         shown)
-                if cfg.defer_confirmation and calls == 0 and n >= cfg.min_points:
+                held = (self._agreed is not None and t_ns <= self._agreed[0]
+                        and self._worst_group(labels, payload) == self._agreed[1])
+                if (cfg.defer_confirmation or held) and calls == 0 and n >= cfg.min_points:
                     self._deferred = _Deferred(pts, t_ns, best, carried_try, found, doubted)
                     return TrackResult(labels, self._markers(labels, pts), state, method,
                                        relabeled, 0, payload, deferred=True)
@@ -570,6 +602,10 @@ class HandTracker:
                     # independent labelings outvote the check (a hand the calibration fits
                     # badly, or a glitch of the tracker's reconstruction, not a swap)
                     c_labels, c_state, c_method, c_relabeled, c_payload = carried_try
+                    if cfg.agreement_hold_s > 0:
+                        group = self._worst_group(c_labels, c_payload)
+                        self._agreed = (None if group is None else
+                                        (t_ns + int(cfg.agreement_hold_s * 1e9), group))
                     return self._accept(pts, t_ns, c_labels, c_state, c_method, c_relabeled,
                                         calls, c_payload)
                 ok, cost, payload = self._check(labels, pts)
@@ -612,6 +648,16 @@ class HandTracker:
                            int((labels >= 0).sum()), calls, payload)
 
     # -- internals ----------------------------------------------------------------------------
+    def _worst_group(self, labels: np.ndarray, payload: Any) -> int | None:
+        """The group of the labeled marker the check fitted worst (None: no marker errors)."""
+        if self.marker_errors is None or payload is None:
+            return None
+        err = np.asarray(self.marker_errors(payload), dtype=float)
+        used = labels[labels >= 0]
+        if err.shape != (self.n_labels,) or not len(used):
+            return None
+        return int(self.groups[used[np.argmax(err[used])]])
+
     def _without_worst(self, labels: np.ndarray, pts: np.ndarray, payload: Any,
                        among: np.ndarray | None = None, times: int | None = None
                        ) -> tuple[np.ndarray, Any] | None:

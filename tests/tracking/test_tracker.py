@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bridge.errors import TrackerConfigError
+from bridge.markerset import default_markerset
 from bridge.tracking.tracker import HandTracker, TrackerConfig, _median_rows
 
 DT_NS = 8_333_333  # 120 Hz
@@ -717,7 +718,10 @@ def test_a_ghost_nearer_the_prediction_than_its_marker_loses_to_the_learnt_shape
 
 @pytest.mark.parametrize("kwargs", [{"reacquire_ratio": 0.5}, {"reacquire_gate_mm": -1.0},
                                     {"ghost_model_mm": -1.0}, {"ghost_persist_mm": 0.0},
-                                    {"ghost_model_mm": 10.0}])  # inside the gate
+                                    {"ghost_model_mm": 10.0},  # inside the gate
+                                    {"agreement_hold_s": -0.1},
+                                    {"agreement_hold_s": float("inf")},
+                                    {"agreement_hold_s": float("nan")}])
 def test_bad_reacquire_settings_are_rejected(kwargs):
     with pytest.raises(TrackerConfigError):
         TrackerConfig(**kwargs)
@@ -783,6 +787,76 @@ def test_without_deferral_the_relabel_runs_in_the_frame(truth_labeler, demo_fram
     _, results = run(tracker, truth_labeler, demo_frames["right"][:6], np.random.default_rng(12))
     assert not results[5].deferred and results[5].cnn_calls == 1
     assert tracker.confirm() is None
+
+
+FINGERS = default_markerset().finger_groups
+
+
+def misfit_check(verdicts):
+    """A check that answers (ok, worst-fitting label) from verdicts: the payload is the
+    per-marker error (mm), 10 mm on that label and 1 mm elsewhere.
+    """
+    def check(markers):
+        ok, worst = next(verdicts)
+        err = np.ones(19)
+        err[worst] = 10.0
+        return ok, 1.0, err
+    return check
+
+
+def held_tracker(truth_labeler, verdicts, config=None):
+    return HandTracker(truth_labeler.label, "right", 19, config, check=misfit_check(verdicts),
+                       marker_errors=lambda err: err, groups=FINGERS)
+
+
+PINKY_TIP, PINKY_PIP, THUMB_TIP = 15, 14, 3
+
+
+def test_after_the_cnn_outvotes_the_check_the_same_finger_misfit_waits_for_it(truth_labeler,
+                                                                               demo_frames):
+    # frame 5: rejected, the CNN agrees (in the frame); frame 6: the same finger misfits
+    verdicts = iter([(True, 0)] * 5 + [(False, PINKY_TIP), (False, PINKY_PIP)])
+    tracker = held_tracker(truth_labeler, verdicts)
+    acc, results = run(tracker, truth_labeler, demo_frames["right"][:7],
+                       np.random.default_rng(21))
+    assert acc == 1.0
+    assert not results[5].deferred and results[5].cnn_calls == 1  # the agreement
+    assert results[6].deferred and results[6].cnn_calls == 0  # published before the CNN
+    assert len(truth_labeler.calls) == 2
+    confirmed = tracker.confirm()
+    assert confirmed.cnn_calls == 1 and confirmed.state == "tracked"
+
+
+@pytest.mark.parametrize(("second", "config"), [
+    ((False, THUMB_TIP), None),  # another finger misfits
+    ((False, PINKY_PIP), TrackerConfig(agreement_hold_s=0.0)),  # no hold
+    ((False, PINKY_PIP), TrackerConfig(agreement_hold_s=0.005)),  # held less than a frame
+])
+def test_a_misfit_the_cnn_did_not_outvote_is_relabeled_in_the_frame(truth_labeler, demo_frames,
+                                                                      second, config):
+    verdicts = iter([(True, 0)] * 5 + [(False, PINKY_TIP), second])
+    tracker = held_tracker(truth_labeler, verdicts, config)
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:7], np.random.default_rng(22))
+    assert not results[6].deferred and results[6].cnn_calls == 1
+    assert tracker.confirm() is None
+
+
+def test_groups_need_one_group_per_label(truth_labeler):
+    with pytest.raises(TrackerConfigError, match="one group per label"):
+        HandTracker(truth_labeler.label, "right", 19, groups=(0, 1, 2))
+
+
+def test_each_confirmation_that_agrees_renews_the_hold(truth_labeler, demo_frames):
+    # held 12 ms: frame 7 (17 ms after the agreement in frame 5) is held from frame 6's
+    verdicts = iter([(True, 0)] * 5 + [(False, PINKY_TIP), (False, PINKY_PIP),
+                                       (False, PINKY_TIP)])
+    tracker = held_tracker(truth_labeler, verdicts, TrackerConfig(agreement_hold_s=0.012))
+    rng = np.random.default_rng(23)
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:7], rng)
+    assert results[6].deferred and tracker.confirm().state == "tracked"  # the CNN agrees
+    _, later = run(tracker, truth_labeler, demo_frames["right"][7:8], rng, t0=7 * DT_NS)
+    assert later[0].deferred and later[0].cnn_calls == 0
+    assert len(truth_labeler.calls) == 3  # frame 0, frame 5, frame 6's confirmation
 
 
 @pytest.mark.parametrize("k", [1, 2, 7, 18, 19])
