@@ -17,8 +17,9 @@ Otherwise it appends the frame to a
 bounded queue (``queue_size``, default 6); when that is full the oldest frame is dropped and
 counted as ``skipped``, so a slow frame never builds latency; the worker thread takes the queue.
 One frame is in work at a time, in arrival order: ordering, the Pipeline and publishing, then
-the relabels the frame deferred (``TrackerConfig.defer_confirmation``, off by default:
-``Pipeline.confirm``; outside the frame's latency figures), before the next frame.
+the relabels the frame deferred (``TrackerConfig.defer_confirmation``, off by default, and
+``agreement_hold_s``: ``Pipeline.confirm``; outside the frame's latency figures), before the
+next frame.
 With ``cpu_latency_us`` set the bridge holds a CPU latency request while it runs
 (``bridge.cpu_latency``: idle cores wake faster; its state is the ``cpu_latency`` counter).
 Failure modes (each counted, logged at most once per ``log_interval_s``, and the service keeps
@@ -98,7 +99,8 @@ class Counters:
     unlabeled_points: int = 0
     """Points no hand labeled (ghosts, reflections), summed over the frames."""
     deferred: int = 0
-    """Hands published before the relabel of their rejected tracked labels (defer_confirmation)."""
+    """Hands published before the relabel of their rejected tracked labels (defer_confirmation,
+    agreement_hold_s)."""
     deferred_overturned: int = 0
     """Of those, the relabels that did not agree (the next frame carries theirs)."""
     behind: int = 0
