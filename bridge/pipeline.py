@@ -11,8 +11,9 @@ the smallest IK residual) with the last good pose; ``lost`` with no pose (also f
 labeling raised a HandbridgeError, counted in ``labeling_errors``). A cloud of 4 or more points
 spanning less than ``min_extent_mm`` (points sent in metres but labeled millimetres) gives
 every hand ``lost`` and counts as ``unit_suspect``. With ``TrackerConfig.defer_confirmation``
-a hand whose tracked labels the check rejected goes out as tracked and its relabel waits for
-``Pipeline.confirm()``, which the caller runs after publishing (before the next frame).
+(or within ``agreement_hold_s`` of the CNN outvoting the check) a hand whose tracked labels
+the check rejected goes out as tracked and its relabel waits for ``Pipeline.confirm()``,
+which the caller runs after publishing (before the next frame).
 """
 
 from __future__ import annotations
@@ -234,7 +235,8 @@ class Pipeline:
         return bool(self._deferred)
 
     def confirm(self) -> FrameInfo:
-        """The relabels the last frame deferred (``TrackerConfig.defer_confirmation``), run
+        """The relabels the last frame deferred (``TrackerConfig.defer_confirmation`` and
+        ``agreement_hold_s``), run
         after its poses went out and before the next frame (``process`` runs them first if
         nobody did): their CNN calls, labeling errors and how many did not agree with the
         published labels (``overturned``); the rest of the FrameInfo zero.
