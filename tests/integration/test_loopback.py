@@ -253,17 +253,19 @@ def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, referenc
 
 
 def _recording_process(svc, hold_frame, release):
-    """Wrap svc.pipeline.process: record each frame's thread, whether it was behind and how
-    many ran at once, and hold frame hold_frame until release is set (2 s at most).
+    """Wrap svc.pipeline.process: record each frame's thread, whether it was behind, its
+    number and how many ran at once, and hold frame hold_frame until release is set (2 s at
+    most).
     """
     process = svc.pipeline.process
-    seen = {"threads": [], "behind": [], "running": 0, "most": 0}
+    seen = {"threads": [], "behind": [], "numbers": [], "running": 0, "most": 0}
 
     def recorded(raw, t_recv, behind=False):
         seen["running"] += 1
         seen["most"] = max(seen["most"], seen["running"])
         seen["threads"].append(threading.current_thread().name)
         seen["behind"].append(behind)
+        seen["numbers"].append(raw.frame_number)
         try:
             if raw.frame_number == hold_frame:
                 release.wait(2.0)
@@ -304,13 +306,17 @@ def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
         assert wait_until(lambda: svc.counters.published == 13)
         time.sleep(0.1)  # idle again
         send(pub, demo_frames, [13])
-        assert wait_until(lambda: len(poses.frames) == 14)
-        numbers = [p.frame_number for p in poses.frames]
+        assert wait_until(lambda: svc.counters.published == 14)
+        # the poses' publisher drops under congestion (CongestionControl.DROP): on a starved
+        # host one of the backlog's 12 back-to-back poses may not reach the subscriber
+        wait_until(lambda: len(poses.frames) == 14, timeout=2.0)
+        received = [p.frame_number for p in poses.frames]
     threads = seen["threads"]
     assert threads[0] == "bridge-worker" and threads[1] != "bridge-worker"  # idle: callback
     assert "bridge-worker" in threads[2:13]  # frames that waited went through the queue
     assert threads[13] != "bridge-worker"  # idle again: in the callback
-    assert numbers == list(range(14)) and svc.counters.skipped == 0
+    assert seen["numbers"] == list(range(14)) and svc.counters.skipped == 0  # arrival order
+    assert received and received == sorted(received)  # in order, if one was dropped
     assert seen["most"] == 1  # one frame in work at a time
     # frames of the backlog with others waiting behind them shed their CNN retries; which
     # ones depends on how fast Zenoh hands over the frames that waited in the link
