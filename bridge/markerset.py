@@ -64,10 +64,10 @@ class MarkerSet:
         a, b, c = (self.index(n) for n in self.triad)
         return a, b, c
 
-    @property
+    @cached_property
     def finger_groups(self) -> tuple[int, ...]:
-        """Per marker, the index of its finger (the first word of its joint: thumb, index,
-        ..., wrist) in order of first appearance.
+        """Per marker, a 0-based group id: its finger (the first word of its joint: thumb,
+        index, ..., wrist), numbered in order of first appearance.
         """
         fingers = list(dict.fromkeys(m.joint.split("_")[0] for m in self.markers))
         return tuple(fingers.index(m.joint.split("_")[0]) for m in self.markers)

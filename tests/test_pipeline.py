@@ -44,6 +44,17 @@ def test_two_hands_are_labeled_right_through_the_pipeline(reference_labeler, dem
     assert reference_labeler.calls < 30  # tracking, not relabeling, carries the labels
 
 
+def test_each_hands_tracker_knows_the_fingers_of_the_marker_set(reference_labeler,
+                                                               demo_frames):
+    pipe = Pipeline(BOTH, reference_labeler.label)
+    raw, _ = raw_frames(demo_frames, 1, np.random.default_rng(0))[0]
+    pipe.process(raw, 0)
+    trackers = pipe._sources["t"].scene.trackers
+    assert set(trackers) == {"left", "right"}
+    for tracker in trackers.values():
+        assert tuple(tracker.groups) == pipe.markerset.finger_groups
+
+
 def test_points_no_hand_labels_are_counted(reference_labeler, demo_frames):
     pipe = Pipeline(BOTH, reference_labeler.label)
     frames = raw_frames(demo_frames, 20, np.random.default_rng(1))

@@ -4,6 +4,7 @@
 
     python -m bridge.evaluation.frame_cost [--frames N] [--hands 1|2] [--occlusion-bursts]
                                            [--ghosts G] [--ghost-life N] [--rate HZ] [--defer]
+                                           [--agreement-hold-s S]
                                            [--data DIR ... --calibration FILE] [--repeats R]
                                            [--models DIR] [--pace-ms MS [--pace-busy]]
 
@@ -16,7 +17,8 @@ the bench scores them). Times in ms from ``time.perf_counter_ns``. Deterministic
 times: the same frames, bursts and labels on every run. ``--rate HZ`` replays the recordings
 interpolated to that rate (``ReplayConfig.resample_hz``, as ``handbridge bench --resample``).
 ``--defer`` turns ``TrackerConfig.defer_confirmation`` on: a frame's time then ends with its
-encoding, and the relabels it deferred (``Pipeline.confirm``, run right after) are printed apart.
+encoding, and the relabels it deferred (``Pipeline.confirm``, run right after) are printed apart;
+by default only the agreement hold defers (``--agreement-hold-s``: its length, 0 turns it off).
 
 ``--pace-ms MS`` pauses MS before each frame, outside its time (asleep; ``--pace-busy``: in a
 busy loop), as in the service, where frames arrive every 4.2 ms at 240 Hz and the machine
@@ -50,6 +52,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from ..demo_data import demo_calibrations, demo_recordings, demo_sides
+from ..errors import TrackerConfigError
 from ..pipeline import Pipeline, pinocchio_ik_factory
 from ..recordings import find_recordings, side_from_name
 from ..settings import BridgeSettings
@@ -70,11 +73,12 @@ if TYPE_CHECKING:  # bridge.labeling imports ONNX Runtime (about 1 s): only wher
 def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
             ghost_life: int = 1, rate_hz: float | None = None,
             defer: bool = False, models: Path | None = None,
-            pace: Pace | None = None) -> dict[str, np.ndarray]:
+            pace: Pace | None = None, hold_s: float | None = None) -> dict[str, np.ndarray]:
     """Per-frame times (ns) of the whole frame and its IK part, whether the CNN ran, and
     whether every marker was labeled right: the demo recording (interpolated to rate_hz;
     None: as recorded), looped to `frames` frames, labeled by the networks in models (None:
-    the shipped ones), with pace's pause before each frame (None: none).
+    the shipped ones), with pace's pause before each frame (None: none) and hold_s the
+    tracker's ``agreement_hold_s`` (None: its default).
     """
     sides = demo_sides(hands)
     calibrations = {s: str(p) for s, p in demo_calibrations(sides).items()}
@@ -82,14 +86,15 @@ def measure(frames: int, hands: int, bursts: bool, ghosts: int = 0,
                                      ReplayConfig(loop=True, occlusion_bursts=bursts,
                                                   ghosts=ghosts, ghost_life_frames=ghost_life,
                                                   resample_hz=rate_hz))
-    return _replay(_pipeline(sides, calibrations, _labeler(models), defer), source,
+    return _replay(_pipeline(sides, calibrations, _labeler(models), defer, hold_s), source,
                    frames, pace)
 
 
 def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts: bool,
                        ghosts: int = 0, ghost_life: int = 1, rate_hz: float | None = None,
                        defer: bool = False, models: Path | None = None,
-                       pace: Pace | None = None) -> dict[str, np.ndarray]:
+                       pace: Pace | None = None,
+                       hold_s: float | None = None) -> dict[str, np.ndarray]:
     """``measure`` over each group of recordings (one file per hand, sides from the names),
     each replayed once through a fresh Pipeline, the results concatenated.
     """
@@ -105,8 +110,8 @@ def measure_recordings(groups: list[list[Path]], calibration: str | None, bursts
                                                              ghosts=ghosts,
                                                              ghost_life_frames=ghost_life,
                                                              resample_hz=rate_hz))
-        parts.append(_replay(_pipeline(sides, calibrations, labeler, defer), source, None,
-                             pace))
+        parts.append(_replay(_pipeline(sides, calibrations, labeler, defer, hold_s), source,
+                             None, pace))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
@@ -133,12 +138,14 @@ def hand_groups(folders: list[str | Path], hands: int) -> list[list[Path]]:
 
 
 def _pipeline(sides: tuple[str, ...], calibrations: dict[str, str], labeler: Labeler,
-              defer: bool = False) -> Pipeline:
+              defer: bool = False, hold_s: float | None = None) -> Pipeline:
     """The service's Pipeline for these hands (calibration files by side; others none; defer:
-    ``TrackerConfig.defer_confirmation``), with the labeler's labels and sides, as
-    ``bridge.service.build_service`` makes it.
+    ``TrackerConfig.defer_confirmation``; hold_s: its ``agreement_hold_s``, None the default),
+    with the labeler's labels and sides, as ``bridge.service.build_service`` makes it.
     """
-    settings = BridgeSettings(sides=sides, tracker=TrackerConfig(defer_confirmation=defer),
+    hold = {} if hold_s is None else {"agreement_hold_s": hold_s}
+    settings = BridgeSettings(sides=sides,
+                              tracker=TrackerConfig(defer_confirmation=defer, **hold),
                               **{f"calibration_{s}": p for s, p in calibrations.items()})
     return Pipeline(settings, labeler.label, pinocchio_ik_factory(settings),
                     side_fn=labeler.sides_of)
@@ -224,6 +231,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="interpolate the recordings to this rate (default: as recorded)")
     p.add_argument("--defer", action="store_true",
                    help="defer the relabel of a rejected tracked labeling (defer_confirmation)")
+    p.add_argument("--agreement-hold-s", type=float, metavar="S",
+                   help="the tracker's agreement_hold_s (default: its default; 0: off)")
     p.add_argument("--data", nargs="+", metavar="DIR",
                    help="replay these folders' left/right recordings instead of the demo's")
     p.add_argument("--calibration", help="with --data: the IK calibration of every hand")
@@ -243,6 +252,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.pace_busy and not args.pace_ms:
         p.error("--pace-busy goes with --pace-ms")
     pace = Pace(args.pace_ms * 1e-3, args.pace_busy) if args.pace_ms > 0 else None
+    if args.agreement_hold_s is not None:
+        try:
+            TrackerConfig(agreement_hold_s=args.agreement_hold_s)
+        except TrackerConfigError as exc:
+            p.error(str(exc))
     if args.calibration and not args.data:
         p.error("--calibration goes with --data (the demo uses its own calibrations)")
     if args.data:
@@ -253,11 +267,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(groups)} recording(s) of {args.hands} hand(s)")
         runs = [measure_recordings(groups, args.calibration, args.occlusion_bursts,
                                    args.ghosts, args.ghost_life, args.rate, args.defer,
-                                   args.models, pace)
+                                   args.models, pace, args.agreement_hold_s)
                 for _ in range(args.repeats)]
     else:
         runs = [measure(args.frames, args.hands, args.occlusion_bursts, args.ghosts,
-                        args.ghost_life, args.rate, args.defer, args.models, pace)
+                        args.ghost_life, args.rate, args.defer, args.models, pace,
+                        args.agreement_hold_s)
                 for _ in range(args.repeats)]
     r = fastest(runs)
     if len(runs) > 1:

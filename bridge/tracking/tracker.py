@@ -169,7 +169,8 @@ class TrackerConfig:
     calls it after publishing the frame, and ``update`` calls it first if nobody did. The
     CNN leaves the frame's latency, and a correction reaches the next frame instead of this
     one. ``frame_cost`` (two hands, bursts), off -> on: frames with a CNN call in the frame
-    1.75 -> 0.67 % and 99.33 -> 99.25 % right on the demo replay; interpolated to 240 Hz
+    1.75 -> 0.67 % and 99.33 -> 99.25 % right on the demo replay (before agreement_hold_s, which
+    gives 0.92 % and 99.25 %); interpolated to 240 Hz
     1.71 -> 0.50 % and 99.46 -> 99.50 %; User 4 capture2 3.53 -> 1.98 % and 98.23 -> 97.90 %;
     with 2 ghosts a frame 91.25 -> 91.00 %; one hand 99.38 -> 99.29 %. Off by default: a
     labeling the check caught goes out for a frame (capture2 loses a third of a point; 0.42
@@ -181,16 +182,22 @@ class TrackerConfig:
     the same finger (``HandTracker`` groups) goes out at once, for this long after the last
     agreement (tracker time), deferred as with ``defer_confirmation``: the CNN confirms it
     after the frame is published, and each confirmation that agrees renews the hold (0: off).
+    One finger is held at a time (the last agreement's); none when the worst marker was an
+    anchor (the relabel keeps those, so it could not disagree there); a gap or a reset ends
+    it. Labels the shape test doubted may sit on other fingers (one glitched marker makes most
+    labels doubted): they go out unchecked for that frame, as with ``defer_confirmation``.
     ``frame_cost`` (two hands, bursts), off -> 0.05 s, frames with a CNN call in the frame and
     frames right: the demo replay 1.75 -> 0.92 % and 99.33 -> 99.25 % (the fast pinky pass at
     frames 193-196 of each loop, where the IK fits the true labels 5-9 mm RMS; one hand 1.71 ->
     1.00 %, 99.21 -> 99.17 %; interpolated to 240 Hz 1.71 -> 0.58 %, 99.46 -> 99.44 %); User 4
-    capture2 3.67 -> 3.46 %, 98.77 -> 98.75 % (one hand 2.23 -> 2.04 %, 99.59 -> 99.58 %); 2
-    ghosts a frame 8.25 -> 7.75 %, 91.29 -> 91.17 %; ghosts lasting up to 60 frames 25.8 ->
-    17.0 %, 82.25 -> 81.92 %. 0.1 s: the same to 0.1 point. Tried and not kept: ending the
-    hold when a confirmation disagrees (the same frames right, the demo's CNN in 1.33 % of
-    frames); accepting the rejected labeling in the hold instead of deferring its check (the
-    demo's CNN 0.75 %, but 99.00 % right: tracking had swapped the pinky's labels).
+    capture2 3.67 -> 3.47 %, 98.77 -> 98.76 % (one hand 2.23 -> 2.04 %, 99.59 -> 99.58 %); 2
+    ghosts a frame 8.25 -> 7.79 %, 91.29 -> 91.17 %; ghosts lasting up to 60 frames 25.8 ->
+    19.3 %, 82.25 -> 81.96 % (the CNN on 25.8 % of frames either way, in or after them). 0.1
+    s: the same to 0.1 point. Tried and not kept: ending the hold when a confirmation
+    disagrees (the same frames right, the demo's CNN in 1.33 % of frames); accepting the
+    rejected labeling in the hold instead of deferring its check (the demo's CNN 0.75 %, but
+    99.00 % right: tracking had cycled the pinky's labels); holding only when every doubted
+    label is on the held finger too (the demo's CNN back to 1.75 %).
     scratch_method: a relabel from scratch (a new or lost hand: no tracked labels to keep)
     first takes this method's labeling and keeps it when the check passes; otherwise
     ``method`` and ``retry_method`` follow as before, within ``max_cnn_calls`` not counting
@@ -255,7 +262,8 @@ class TrackerConfig:
                      "ghost_model_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if not 0.0 <= self.agreement_hold_s < float("inf"):
+        if (isinstance(self.agreement_hold_s, bool)
+                or not 0.0 <= self.agreement_hold_s < float("inf")):
             raise TrackerConfigError(
                 f"agreement_hold_s must be a finite number >= 0, got {self.agreement_hold_s!r}")
         if 0 < self.ghost_model_mm < self.reacquire_gate_mm:
@@ -294,7 +302,8 @@ class TrackResult(NamedTuple):
     of the new labels. relabeled: points labeled by the CNN this frame. cnn_calls: labeler
     calls this frame. check: the payload of the check on the returned labels (None if none ran).
     deferred: the check rejected these tracked labels and the relabel that confirms or
-    corrects them waits for ``HandTracker.confirm`` (``TrackerConfig.defer_confirmation``).
+    corrects them waits for ``HandTracker.confirm`` (``TrackerConfig.defer_confirmation``,
+    ``agreement_hold_s``).
     """
 
     labels: np.ndarray
@@ -408,7 +417,7 @@ class HandTracker:
                        else np.array(groups, dtype=np.int64))
         if self.groups.shape != (n_labels,):
             raise TrackerConfigError(f"groups must give one group per label ({n_labels}), "
-                                     f"got {len(self.groups)}")
+                                     f"got shape {self.groups.shape}")
         self._model_mm: np.ndarray | None = None
         self._compiled = shape_backend(self.config) == "compiled"
         self._shape = _ShapeStats(n_labels, self.config.shape_horizon, self._compiled)
@@ -484,6 +493,8 @@ class HandTracker:
         labels: np.ndarray | None = None
         gap = self._t_ns is None or abs(t_ns - self._t_ns) * 1e-9 > cfg.max_gap_s
         tracking = not gap and self.is_tracking
+        if gap:
+            self._agreed = None  # a hold is for the pose the CNN saw, not one after a gap
         if n < cfg.min_points and not tracking:
             self.reset()
             return TrackResult(np.full(n, -1, dtype=np.int64), np.full((self.n_labels, 3), np.nan),
@@ -539,9 +550,8 @@ class HandTracker:
                     labels, payload = fixed
                     return self._accept(pts, t_ns, labels, state, method, relabeled, calls, payload,
                                         shown)
-                held = (self._agreed is not None and t_ns <= self._agreed[0]
-                        and self._worst_group(labels, payload) == self._agreed[1])
-                if (cfg.defer_confirmation or held) and calls == 0 and n >= cfg.min_points:
+                if calls == 0 and n >= cfg.min_points and (
+                        cfg.defer_confirmation or self._held(labels, payload, t_ns)):
                     self._deferred = _Deferred(pts, t_ns, best, carried_try, found, doubted)
                     return TrackResult(labels, self._markers(labels, pts), state, method,
                                        relabeled, 0, payload, deferred=True)
@@ -602,10 +612,7 @@ class HandTracker:
                     # independent labelings outvote the check (a hand the calibration fits
                     # badly, or a glitch of the tracker's reconstruction, not a swap)
                     c_labels, c_state, c_method, c_relabeled, c_payload = carried_try
-                    if cfg.agreement_hold_s > 0:
-                        group = self._worst_group(c_labels, c_payload)
-                        self._agreed = (None if group is None else
-                                        (t_ns + int(cfg.agreement_hold_s * 1e9), group))
+                    self._agreed = self._agreement(c_labels, c_payload, t_ns)
                     return self._accept(pts, t_ns, c_labels, c_state, c_method, c_relabeled,
                                         calls, c_payload)
                 ok, cost, payload = self._check(labels, pts)
@@ -648,15 +655,38 @@ class HandTracker:
                            int((labels >= 0).sum()), calls, payload)
 
     # -- internals ----------------------------------------------------------------------------
-    def _worst_group(self, labels: np.ndarray, payload: Any) -> int | None:
-        """The group of the labeled marker the check fitted worst (None: no marker errors)."""
+    def _worst_label(self, labels: np.ndarray, payload: Any) -> int | None:
+        """The label the check fitted worst among those given (None: no marker errors)."""
         if self.marker_errors is None or payload is None:
             return None
         err = np.asarray(self.marker_errors(payload), dtype=float)
         used = labels[labels >= 0]
         if err.shape != (self.n_labels,) or not len(used):
             return None
-        return int(self.groups[used[np.argmax(err[used])]])
+        return int(used[np.argmax(err[used])])
+
+    def _agreement(self, labels: np.ndarray, payload: Any, t_ns: int) -> tuple[int, int] | None:
+        """The hold the CNN's agreement with a rejected tracked labeling starts: (until, ns of
+        tracker time; the worst-fitting marker's group), or None (off, no marker errors, or
+        that marker an anchor: the relabel kept the anchors, so it could not disagree there).
+        """
+        worst = self._worst_label(labels, payload)
+        if self.config.agreement_hold_s <= 0 or worst is None or worst in self.anchors:
+            return None
+        return t_ns + int(self.config.agreement_hold_s * 1e9), int(self.groups[worst])
+
+    def _held(self, labels: np.ndarray, payload: Any, t_ns: int) -> bool:
+        """Whether a rejected tracked labeling falls in the hold: within it (tracker time) and
+        its worst-fitting marker on the held finger. Labels the shape test doubted may be on
+        others (one glitched marker makes most labels doubted: the demo's pinky pass).
+        """
+        if self._agreed is None:
+            return False
+        until, group = self._agreed
+        if not 0 <= until - t_ns <= self.config.agreement_hold_s * 1e9:
+            return False
+        worst = self._worst_label(labels, payload)
+        return worst is not None and self.groups[worst] == group
 
     def _without_worst(self, labels: np.ndarray, pts: np.ndarray, payload: Any,
                        among: np.ndarray | None = None, times: int | None = None

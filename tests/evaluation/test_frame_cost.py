@@ -51,6 +51,21 @@ def test_a_paced_replay_waits_before_each_frame_outside_its_time(busy):
     assert (paced["correct"] == plain["correct"]).all() and (paced["cnn"] == plain["cnn"]).all()
 
 
+@pytest.mark.skipif(not (DEFAULT_MODELS / "palmp.onnx").exists(), reason="no exported models")
+def test_the_agreement_hold_can_be_turned_off():
+    off = measure(200, 2, bursts=False, hold_s=0.0)
+    # without the hold the pinky pass asks the CNN in each rejected frame, nothing after
+    assert off["cnn"][193:196].all() and not off["confirmed"].any()
+
+
+def test_a_bad_agreement_hold_is_refused(capsys):
+    from bridge.evaluation.frame_cost import main
+
+    with pytest.raises(SystemExit):
+        main(["--agreement-hold-s", "-1"])
+    assert "agreement_hold_s" in capsys.readouterr().err
+
+
 def test_pacing_options_are_checked(capsys):
     from bridge.evaluation.frame_cost import main
 

@@ -316,7 +316,8 @@ def test_an_idle_bridge_works_in_the_callback_and_a_backlog_goes_to_the_worker(
     assert "bridge-worker" in threads[2:13]  # frames that waited went through the queue
     assert threads[13] != "bridge-worker"  # idle again: in the callback
     assert seen["numbers"] == list(range(14)) and svc.counters.skipped == 0  # arrival order
-    assert received and received == sorted(received)  # in order, if one was dropped
+    assert len(received) >= 13  # one of the backlog's may have been dropped
+    assert all(a < b for a, b in zip(received, received[1:], strict=False))  # in order, once
     assert seen["most"] == 1  # one frame in work at a time
     # frames of the backlog with others waiting behind them shed their CNN retries; which
     # ones depends on how fast Zenoh hands over the frames that waited in the link

@@ -721,8 +721,9 @@ def test_a_ghost_nearer_the_prediction_than_its_marker_loses_to_the_learnt_shape
                                     {"ghost_model_mm": 10.0},  # inside the gate
                                     {"agreement_hold_s": -0.1},
                                     {"agreement_hold_s": float("inf")},
-                                    {"agreement_hold_s": float("nan")}])
-def test_bad_reacquire_settings_are_rejected(kwargs):
+                                    {"agreement_hold_s": float("nan")},
+                                    {"agreement_hold_s": True}])
+def test_bad_reacquire_and_hold_settings_are_rejected(kwargs):
     with pytest.raises(TrackerConfigError):
         TrackerConfig(**kwargs)
 
@@ -806,7 +807,7 @@ def misfit_check(verdicts):
 
 def held_tracker(truth_labeler, verdicts, config=None):
     return HandTracker(truth_labeler.label, "right", 19, config, check=misfit_check(verdicts),
-                       marker_errors=lambda err: err, groups=FINGERS)
+                       marker_errors=lambda err: err, anchors=(16, 17, 18), groups=FINGERS)
 
 
 PINKY_TIP, PINKY_PIP, THUMB_TIP = 15, 14, 3
@@ -827,14 +828,18 @@ def test_after_the_cnn_outvotes_the_check_the_same_finger_misfit_waits_for_it(tr
     assert confirmed.cnn_calls == 1 and confirmed.state == "tracked"
 
 
-@pytest.mark.parametrize(("second", "config"), [
-    ((False, THUMB_TIP), None),  # another finger misfits
-    ((False, PINKY_PIP), TrackerConfig(agreement_hold_s=0.0)),  # no hold
-    ((False, PINKY_PIP), TrackerConfig(agreement_hold_s=0.005)),  # held less than a frame
+BACK_HAND_1, BACK_HAND_2 = 16, 17  # anchors: the relabel keeps them, so it cannot disagree
+
+
+@pytest.mark.parametrize(("first", "second", "config"), [
+    ((False, PINKY_TIP), (False, THUMB_TIP), None),  # another finger misfits
+    ((False, PINKY_TIP), (False, PINKY_PIP), TrackerConfig(agreement_hold_s=0.0)),  # no hold
+    ((False, PINKY_TIP), (False, PINKY_PIP), TrackerConfig(agreement_hold_s=0.005)),  # < a frame
+    ((False, BACK_HAND_1), (False, BACK_HAND_2), None),  # the agreement was forced
 ])
 def test_a_misfit_the_cnn_did_not_outvote_is_relabeled_in_the_frame(truth_labeler, demo_frames,
-                                                                      second, config):
-    verdicts = iter([(True, 0)] * 5 + [(False, PINKY_TIP), second])
+                                                                      first, second, config):
+    verdicts = iter([(True, 0)] * 5 + [first, second])
     tracker = held_tracker(truth_labeler, verdicts, config)
     _, results = run(tracker, truth_labeler, demo_frames["right"][:7], np.random.default_rng(22))
     assert not results[6].deferred and results[6].cnn_calls == 1
@@ -844,6 +849,39 @@ def test_a_misfit_the_cnn_did_not_outvote_is_relabeled_in_the_frame(truth_labele
 def test_groups_need_one_group_per_label(truth_labeler):
     with pytest.raises(TrackerConfigError, match="one group per label"):
         HandTracker(truth_labeler.label, "right", 19, groups=(0, 1, 2))
+
+
+def test_a_confirmation_that_disagrees_does_not_renew_the_hold(truth_labeler, demo_frames):
+    # held 12 ms from frame 5; frame 6's confirmation leaves IndexTip out (plausible): frame 7,
+    # 17 ms after the agreement, is relabeled in the frame
+    verdicts = iter([(True, 0)] * 5 + [(False, PINKY_TIP), (False, PINKY_PIP), (True, 0),
+                                       (False, PINKY_TIP), (True, 0)])
+    tracker = held_tracker(truth_labeler, verdicts, TrackerConfig(agreement_hold_s=0.012))
+    rng = np.random.default_rng(24)
+    _, results = run(tracker, truth_labeler, demo_frames["right"][:7], rng)
+    assert results[6].deferred
+    truth_labeler.wrong = lambda labels, method: np.where(labels == 6, -1, labels)
+    assert tracker.confirm().state == "relabeled"
+    truth_labeler.wrong = None
+    _, later = run(tracker, truth_labeler, demo_frames["right"][7:8], rng, t0=7 * DT_NS)
+    assert not later[0].deferred and later[0].cnn_calls == 1
+
+
+@pytest.mark.parametrize("end", ["reset", "gap", "clock back"])
+def test_the_hold_ends_with_the_track_or_its_clock(truth_labeler, demo_frames, end):
+    # held 1 s from frame 5; frame 9's same-finger misfit is not held after a reset, a gap
+    # (0.5 s, over max_gap_s) or a clock that went back 0.1 s
+    verdicts = iter([(True, 0)] * 5 + [(False, PINKY_TIP)] + [(True, 0)] * 3
+                    + [(False, PINKY_TIP)])
+    tracker = held_tracker(truth_labeler, verdicts, TrackerConfig(agreement_hold_s=1.0))
+    rng = np.random.default_rng(25)
+    run(tracker, truth_labeler, demo_frames["right"][:6], rng)
+    if end == "reset":
+        tracker.reset()
+    shift = {"reset": 0, "gap": 500_000_000, "clock back": -100_000_000}[end]
+    _, later = run(tracker, truth_labeler, demo_frames["right"][6:10], rng,
+                   t0=6 * DT_NS + shift)
+    assert not later[3].deferred and later[3].cnn_calls == 1
 
 
 def test_each_confirmation_that_agrees_renews_the_hold(truth_labeler, demo_frames):
