@@ -655,13 +655,20 @@ class HandTracker:
                            int((labels >= 0).sum()), calls, payload)
 
     # -- internals ----------------------------------------------------------------------------
-    def _worst_label(self, labels: np.ndarray, payload: Any) -> int | None:
-        """The label the check fitted worst among those given (None: no marker errors)."""
+    def _errors(self, payload: Any) -> np.ndarray | None:
+        """The check's per-marker error (M,) mm of a payload, or None (no marker_errors, no
+        payload, or not one error per label).
+        """
         if self.marker_errors is None or payload is None:
             return None
         err = np.asarray(self.marker_errors(payload), dtype=float)
+        return err if err.shape == (self.n_labels,) else None
+
+    def _worst_label(self, labels: np.ndarray, payload: Any) -> int | None:
+        """The label the check fitted worst among those given (None: no marker errors)."""
+        err = self._errors(payload)
         used = labels[labels >= 0]
-        if err.shape != (self.n_labels,) or not len(used):
+        if err is None or not len(used):
             return None
         return int(used[np.argmax(err[used])])
 
@@ -698,12 +705,10 @@ class HandTracker:
         if self.marker_errors is None:
             return None
         for _ in range(self.config.drop_worst if times is None else times):
-            if payload is None:
-                return None
-            err = np.asarray(self.marker_errors(payload), dtype=float)
+            err = self._errors(payload)
             idx = np.flatnonzero((labels >= 0) if among is None else (labels >= 0) & among)
-            if (int((labels >= 0).sum()) <= self.config.min_tracked or not len(idx)
-                    or err.shape != (self.n_labels,)):
+            if (err is None or int((labels >= 0).sum()) <= self.config.min_tracked
+                    or not len(idx)):
                 return None
             labels = labels.copy()
             labels[idx[np.argmax(err[labels[idx]])]] = -1
@@ -725,11 +730,9 @@ class HandTracker:
                 ) -> tuple[np.ndarray, Any] | None:
         """The first plausible relabeling of the worst markers' points, or None."""
         k = self.config.repair_markers
-        if self.marker_errors is None or payload is None or k < 2:
-            return None
-        err = np.asarray(self.marker_errors(payload), dtype=float)
+        err = self._errors(payload) if k >= 2 else None
         idx = np.flatnonzero(labels >= 0)
-        if len(idx) < k or err.shape != (self.n_labels,):
+        if err is None or len(idx) < k:
             return None
         worst = idx[np.argsort(err[labels[idx]])[-k:]]  # point indices
         their = labels[worst]
