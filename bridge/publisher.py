@@ -16,13 +16,16 @@ instead: nothing is dropped, the publisher waits (tests, offline evaluation).
 Pacing: a self-paced (live) source is published as it delivers. Otherwise frame k is sent at
 ``t0 + k / rate_hz`` on ``time.perf_counter_ns`` (drift-free: no error accumulates). When the
 publisher falls more than one period behind (a stalled machine), the schedule restarts from
-now instead of sending the backlog in a burst; ``PublishStats.restarts`` counts those.
+now instead of sending the backlog in a burst; ``PublishStats.restarts`` counts those. The
+command runs under ``SCHED_FIFO`` at ``--realtime-priority`` (1 by default, 0: normal;
+``bridge.realtime``), so that a frame is not sent late because another thread held the core.
 
 Command line::
 
     handbridge publish [zenoh flags] [--source-id ID] [--rate HZ [--resample]] [--loop]
                        [--occlusion-bursts] [--ghosts G] [--ghost-life N] [--seed S] [--truth]
-                       [--frames N] [--block] [--wait-for-subscriber S] FILE [FILE2]
+                       [--frames N] [--block] [--wait-for-subscriber S]
+                       [--realtime-priority N] FILE [FILE2]
     handbridge publish [zenoh flags] --natnet SERVER [--natnet-local IP] [--natnet-unicast]
 """
 
@@ -40,6 +43,8 @@ import zenoh
 
 from . import keys
 from .errors import HandbridgeError
+from .realtime import add_argument as add_realtime_argument
+from .realtime import request_realtime
 from .sources import MarkerSource, ReplayConfig, ReplaySource, SourceFrame
 from .wire.convert import MarkerTruthOut, encode_marker_frame, encode_truth
 
@@ -266,6 +271,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="wait up to S seconds for a subscriber (the bridge) before the first frame",
     )
+    add_realtime_argument(parser)
 
 
 def _source(args: argparse.Namespace) -> MarkerSource:
@@ -309,6 +315,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"publishing {what} on {keys.markers_key(source_id)}"
           + (f" at {rate:g} Hz" if rate else "") + (" with truth" if args.truth else ""),
           flush=True)  # fmt: skip
+    request_realtime(args.realtime_priority)  # before Zenoh's threads, which inherit it
     stop = threading.Event()
     try:
         with zenoh.open(conf) as session:

@@ -22,6 +22,10 @@ the relabels the frame deferred (``TrackerConfig.defer_confirmation``, off by de
 next frame.
 With ``cpu_latency_us`` set the bridge holds a CPU latency request while it runs
 (``bridge.cpu_latency``: idle cores wake faster; its state is the ``cpu_latency`` counter).
+``handbridge serve`` runs its threads under ``SCHED_FIFO`` at ``realtime_priority`` (1 by
+default; ``bridge.realtime``: a woken thread preempts normal ones at once; refused without the
+privilege, then at normal priority; its state is the ``realtime`` counter). A service built in
+another process (tests, an embedding application) leaves that process's policy alone.
 Failure modes (each counted, logged at most once per ``log_interval_s``, and the service keeps
 running): docs/service.md.
 """
@@ -50,6 +54,8 @@ from .keys import alive_key, last_chunk, markers_key, poses_key, status_key
 from .labeling.compiled import backend as view_backend
 from .markerset import default_markerset
 from .pipeline import IKFactory, Pipeline, pinocchio_ik_factory
+from .realtime import add_argument as add_realtime_argument
+from .realtime import request_realtime
 from .settings import BridgeSettings
 from .tracking.hands import SideFn
 from .tracking.tracker import LabelFn, shape_backend
@@ -200,6 +206,7 @@ class BridgeService:
         self.started_unix_ns = 0
         self.cpu_latency = (None if settings.cpu_latency_us is None
                             else CpuLatencyRequest(settings.cpu_latency_us))
+        self.realtime = "off"  # the process's policy, as handbridge serve set it (bridge.realtime)
 
     # -- life cycle -------------------------------------------------------------------------
     def __enter__(self) -> BridgeService:
@@ -349,6 +356,7 @@ class BridgeService:
             version=__version__, bridge_id=self.settings.bridge_id, ik_backend=self.ik_backend(),
             shape_backend=shape_backend(self.settings.tracker), view_backend=view_backend(),
             cpu_latency="off" if self.cpu_latency is None else self.cpu_latency.state,
+            realtime=self.realtime,
         )
         return out
 
@@ -574,6 +582,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="hold a CPU latency request (Linux PM QoS) while serving: idle "
                         "cores wake within US microseconds (0: they poll; needs root or "
                         "access to /dev/cpu_dma_latency)")
+    add_realtime_argument(parser, default=None)  # None: the settings file's (default 1)
     parser.add_argument("--seconds", type=float, help="stop after this long (tests, demos)")
     add_zenoh_arguments(parser)
 
@@ -593,6 +602,7 @@ def settings_from_args(args: argparse.Namespace) -> BridgeSettings:
         "calibration_left": getattr(args, "calibration_left", None),
         "calibration_right": getattr(args, "calibration_right", None),
         "cpu_latency_us": getattr(args, "cpu_latency_us", None),
+        "realtime_priority": getattr(args, "realtime_priority", None),
     }
     data.update({k: v for k, v in flags.items() if v is not None})
     sides = getattr(args, "sides", None)
@@ -637,6 +647,8 @@ def run(args: argparse.Namespace) -> int:
         stop.set()
 
     old = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # every thread so far, and those start() opens (Zenoh's), inherit it
+    service.realtime = request_realtime(settings.realtime_priority)
     try:
         service.start()
     except BridgeConflict as exc:

@@ -26,6 +26,8 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "log_interval_s": 5.0,          # at most one warning per kind in this time
       "cpu_latency_us": null,         # hold a CPU latency request of this many us while
                                       #   serving (bridge.cpu_latency; 0: idle cores poll)
+      "realtime_priority": 1,         # SCHED_FIFO priority of handbridge serve's threads
+                                      #   (bridge.realtime; 0: normal; refused: normal)
       "tracker": {...},               # bridge.tracking.TrackerConfig fields
       "split": {...}                  # bridge.tracking.SplitConfig fields (not "sides")
     }
@@ -47,6 +49,7 @@ import tomllib
 from .cpu_latency import valid_us
 from .errors import ServiceConfigError, TrackerConfigError
 from .keys import check_id
+from .realtime import DEFAULT_PRIORITY, MAX_PRIORITY, valid_priority
 from .tracking.hands import SIDES, SplitConfig
 from .tracking.tracker import TrackerConfig
 
@@ -78,6 +81,7 @@ class BridgeSettings:
     latency_window: int = 2000
     log_interval_s: float = 5.0
     cpu_latency_us: int | None = None
+    realtime_priority: int = DEFAULT_PRIORITY
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     split: SplitConfig = field(default_factory=SplitConfig)
 
@@ -118,6 +122,9 @@ class BridgeSettings:
         if value is not None and not valid_us(value):
             raise ServiceConfigError(f"cpu_latency_us must be null or an integer >= 0 "
                                      f"(microseconds), got {value!r}")
+        if not valid_priority(self.realtime_priority):
+            raise ServiceConfigError(f"realtime_priority must be an integer in 0-{MAX_PRIORITY} "
+                                     f"(0: normal priority), got {self.realtime_priority!r}")
         for name in ("ik", "block"):
             if not isinstance(getattr(self, name), bool):
                 raise ServiceConfigError(f"{name} must be true or false, got "

@@ -44,6 +44,9 @@ def test_toml(tmp_path):
     ({"tracker": {"gate_mm": -1}}, "-1"),
     ({"cpu_latency_us": -5}, "cpu_latency_us"),
     ({"cpu_latency_us": 2.5}, "cpu_latency_us"),
+    ({"realtime_priority": 100}, "realtime_priority"),
+    ({"realtime_priority": -1}, "realtime_priority"),
+    ({"realtime_priority": True}, "realtime_priority"),
 ])
 def test_bad_settings_name_the_key_or_value(data, match):
     with pytest.raises(ServiceConfigError, match=match):

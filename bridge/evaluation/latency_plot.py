@@ -4,7 +4,8 @@
 
     python -m bridge.evaluation.latency_plot [--rate HZ] [--hands 1|2] [--seconds S]
                                              [--resample] [--cpu-latency-us US]
-                                             [--settings FILE] [--out PNG] [--json OUT]
+                                             [--settings FILE] [--realtime-priority N]
+                                             [--out PNG] [--json OUT]
 
 Runs ``handbridge bench``'s main run (``run_bench``, occlusion bursts, no rate sweep) on the
 shipped demo recording and draws two panels (needs the 'plots' extra): the share of frames
@@ -25,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..demo_data import demo_calibrations, demo_sides
+from ..realtime import add_argument as add_realtime_argument
 from .pipeline_bench import default_data, run_bench
 
 TARGET_MS = 2.5
@@ -93,13 +95,15 @@ def main(argv: list[str] | None = None) -> int:
                    help="the bridge's CPU latency request (handbridge bench --cpu-latency-us)")
     p.add_argument("--settings", type=Path, metavar="FILE",
                    help="the bridge's settings file (handbridge bench --settings)")
+    add_realtime_argument(p)
     p.add_argument("--out", type=Path, default=Path("docs/figures/bench_latency.png"))
     p.add_argument("--json", type=Path, help="write the report with its per-frame values")
     args = p.parse_args(argv)
     report = run_bench(default_data(args.hands), args.rate, args.hands, args.seconds, True,
                        sweep=False, calibrations=demo_calibrations(demo_sides(args.hands)),
                        per_frame=True, resample=args.resample,
-                       cpu_latency_us=args.cpu_latency_us, settings=args.settings)
+                       cpu_latency_us=args.cpu_latency_us, settings=args.settings,
+                       realtime_priority=args.realtime_priority)
     report["machine"]["node"] = platform.node()
     if args.json:
         args.json.write_text(json.dumps(report, default=str) + "\n")

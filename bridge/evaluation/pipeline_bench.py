@@ -4,7 +4,7 @@
 
     handbridge bench [--data PATH ...] [--rate HZ] [--hands 1|2] [--seconds S]
                      [--occlusion-bursts] [--json OUT] [--resample] [--cpu-latency-us US]
-                     [--settings FILE]
+                     [--settings FILE] [--realtime-priority N]
 
 The bridge (``handbridge serve``) and the publisher (``handbridge publish --truth``) run as
 subprocesses on a free 127.0.0.1 port; this process is the subscriber (``PoseMonitor``). The
@@ -16,10 +16,14 @@ move at their recorded speed, as a tracker at that rate would see them; without 
 recording at 240 Hz is its frames at twice the speed. ``--cpu-latency-us US`` starts the bridge
 with ``--cpu-latency-us US`` (``bridge.cpu_latency``; the request holds for every core, the
 publisher's and this process's too); ``--settings FILE`` starts it with that settings file
-(``handbridge serve --settings``; the bench's hands and calibrations go on top). Default
-data: the shipped demo recording (han2018 User 4) with each hand's shipped IK calibration
-(``bridge.demo_data``); with other data the bridge calibrates each hand itself
-(``bridge.auto_calibration``).
+(``handbridge serve --settings``; the bench's hands and calibrations go on top).
+``--realtime-priority N`` (default 1, 0: normal) is passed to the bridge and the publisher and
+taken by this process's Zenoh session (``bridge.realtime``): each process on the path wakes
+for its frame at once instead of at the next tick (docs/measurements.md, "Real-time
+priority"); the report names it (``realtime_priority``, ``subscriber_realtime``, the bridge's
+``realtime`` counter). Default data: the shipped demo recording (han2018 User 4) with each
+hand's shipped IK calibration (``bridge.demo_data``); with other data the bridge calibrates
+each hand itself (``bridge.auto_calibration``).
 
 On Linux with two or more cores the bridge gets the last core to itself and the publisher
 and this process (its main thread and the Zenoh threads it starts) share the others
@@ -66,6 +70,8 @@ from ..cpu_steal import read_cpu_times, steal_fraction
 from ..cpus import pin_this_thread, start_on_own_core
 from ..demo_data import calibration_flags, demo_calibrations, demo_recordings, demo_sides
 from ..keys import alive_key, status_key
+from ..realtime import DEFAULT_PRIORITY, threads_started_within
+from ..realtime import add_argument as add_realtime_argument
 from ..zenoh_config import free_tcp_port, loopback_config
 from .monitor import PoseMonitor
 
@@ -123,17 +129,18 @@ class _Markers:
 
 
 def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float, bursts: bool,
-            seed: int = 0, resample: bool = False) -> int:
+            seed: int = 0, resample: bool = False,
+            realtime_priority: int = DEFAULT_PRIORITY) -> int:
     """Run ``handbridge publish`` to the end, connected to every endpoint (resample: the
-    recordings interpolated to rate); the frames it put (its last "sent N frames" line), or
-    RuntimeError when it fails.
+    recordings interpolated to rate; realtime_priority: its ``--realtime-priority``); the
+    frames it put (its last "sent N frames" line), or RuntimeError when it fails.
     """
     frames = max(1, int(round(rate * seconds)))
     connect = [a for e in endpoints for a in ("--connect", e)]
     cmd = _cli("publish", *connect, "--source-id", SOURCE_ID, "--rate", f"{rate:g}",
                "--truth", "--loop", "--frames", str(frames), "--seed", str(seed),
                *(["--occlusion-bursts"] if bursts else []), *(["--resample"] if resample else []),
-               *map(str, data))
+               "--realtime-priority", str(realtime_priority), *map(str, data))
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=seconds + 60)
     counts = re.findall(r"sent (\d+) frames", done.stdout)
     if done.returncode != 0 or not counts:
@@ -146,10 +153,12 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
               calibrations: dict[str, Path] | None = None,
               per_frame: bool = False, resample: bool = False,
               cpu_latency_us: int | None = None,
-              settings: Path | None = None) -> dict[str, Any]:
+              settings: Path | None = None,
+              realtime_priority: int = DEFAULT_PRIORITY) -> dict[str, Any]:
     """The whole benchmark; returns the JSON report as a dict (resample: the recordings
     interpolated to each run's rate; cpu_latency_us: the bridge's ``--cpu-latency-us``;
-    settings: its ``--settings`` file).
+    settings: its ``--settings`` file; realtime_priority: the ``--realtime-priority`` of the
+    bridge and the publisher, and that of this subscriber's Zenoh session, 0: normal).
 
     per_frame: also ``report["per_frame"]``, the main run's pose frames in arrival order:
     ``e2e_ms``, ``bridge_ms``, ``wire_in_ms``, ``wire_out_ms`` and ``cnn`` (some hand not
@@ -163,6 +172,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         flags += ["--cpu-latency-us", str(cpu_latency_us)]
     if settings is not None:
         flags += ["--settings", str(settings)]
+    flags += ["--realtime-priority", str(realtime_priority)]
     # the bridge on a core of its own; this thread, its Zenoh session and the publishers it
     # starts on the others
     bridge, split, own_cores = start_on_own_core(lambda: subprocess.Popen(
@@ -170,15 +180,17 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
              *flags),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     ))
-    try:
-        with zenoh.open(loopback_config(listen=[mine], connect=[endpoint])) as session:
+    try:  # this thread too while it runs (it reads the publisher's output under the GIL)
+        with (threads_started_within(realtime_priority) as subscriber_realtime,
+              zenoh.open(loopback_config(listen=[mine], connect=[endpoint])) as session):
             wait_for_bridge(session, BRIDGE_ID, 120.0, bridge)
             monitor, markers = PoseMonitor(session, SOURCE_ID), _Markers(session)
             time.sleep(0.3)
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
             before = read_cpu_times()
-            sent = publish([endpoint, mine], data, rate, seconds, bursts, resample=resample)
+            sent = publish([endpoint, mine], data, rate, seconds, bursts, resample=resample,
+                           realtime_priority=realtime_priority)
             time.sleep(0.5)
             stolen = steal_fraction(before, read_cpu_times())
             main = monitor.summary()
@@ -194,7 +206,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
                 monitor.reset()
                 time.sleep(SWEEP_SECONDS / 4)  # a silence: the bridge takes it as a restart
                 swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1,
-                                resample=resample)
+                                resample=resample, realtime_priority=realtime_priority)
                 time.sleep(0.3)
                 got = monitor.summary().frames_received
                 sweep_log.append({"rate_hz": r, "sent": swept, "received": got})
@@ -233,6 +245,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "resampled": resample,
         "cpu_latency_us": cpu_latency_us,
         "bridge_settings": None if settings is None else str(settings),
+        "realtime_priority": realtime_priority,
+        "subscriber_realtime": subscriber_realtime,
         "data": [str(p) for p in data],
         "calibration": ({side: str(p) for side, p in calibrations.items()} if calibrations
                         else "auto"),
@@ -247,8 +261,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Flags of ``handbridge bench``: the issue's interface, and --resample, --cpu-latency-us
-    and --settings.
+    """Flags of ``handbridge bench``: the issue's interface, and --resample, --cpu-latency-us,
+    --settings and --realtime-priority.
     """
     parser.add_argument("--data", nargs="+", metavar="PATH",
                         help="recordings: one per hand (default: the shipped demo)")
@@ -269,6 +283,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(handbridge serve --cpu-latency-us)")
     parser.add_argument("--settings", metavar="FILE",
                         help="the bridge's settings file (handbridge serve --settings)")
+    add_realtime_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -286,7 +301,8 @@ def run(args: argparse.Namespace) -> int:
         report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts,
                            calibrations=calibrations, resample=args.resample,
                            cpu_latency_us=args.cpu_latency_us,
-                           settings=Path(args.settings) if args.settings else None)
+                           settings=Path(args.settings) if args.settings else None,
+                           realtime_priority=args.realtime_priority)
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         print(f"handbridge bench: {exc}", file=sys.stderr)
         return 1

@@ -132,6 +132,10 @@ def test_bench_reports_the_documented_keys(tmp_path):
     held = report["bridge_counters"]["cpu_latency"]
     assert held.startswith(("held 50 us", "refused: ")), held  # held: maybe without effect
     assert report["bridge_settings"] == str(settings)
+    # the bridge, the publisher and this subscriber asked for SCHED_FIFO 1: all got it or none
+    assert report["realtime_priority"] == 1
+    assert report["bridge_counters"]["realtime"] == report["subscriber_realtime"]
+    assert report["subscriber_realtime"] in ("SCHED_FIFO 1", "refused: Operation not permitted")
     counters = report["bridge_counters"]  # the fast pinky at frames 193-195: deferred relabels
     assert counters["deferred"] >= 3 or report["frames_sent"] < 197, counters
     assert 0 <= counters["deferred_overturned"] <= counters["deferred"]
@@ -169,9 +173,12 @@ def test_bench_takes_exactly_the_documented_flags():
     args = build_parser(argv).parse_args(argv)
     assert (args.data, args.rate, args.hands, args.seconds, args.occlusion_bursts, args.json) == (
         ["a.trc", "b.trc"], 240.0, 2, 3.0, True, "out.json")
-    assert (args.resample, args.cpu_latency_us, args.settings) == (False, None, None)  # extras
+    assert (args.resample, args.cpu_latency_us, args.settings, args.realtime_priority) == (
+        False, None, None, 1)  # the extras
     extra = build_parser(["bench"]).parse_args(["bench", "--resample", "--cpu-latency-us", "0",
-                                                "--settings", "b.json"])
-    assert (extra.resample, extra.cpu_latency_us, extra.settings) == (True, 0, "b.json")
+                                                "--settings", "b.json",
+                                                "--realtime-priority", "0"])
+    assert (extra.resample, extra.cpu_latency_us, extra.settings, extra.realtime_priority) == (
+        True, 0, "b.json", 0)
     with pytest.raises(SystemExit):
         build_parser(["bench", "--hands", "3"]).parse_args(["bench", "--hands", "3"])
