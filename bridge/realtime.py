@@ -4,22 +4,20 @@ Under the normal policy a thread woken by a frame may have to wait for the threa
 its core; on the 2-core development VM (``CONFIG_HZ=250``) the bench's frames then spent
 2-4.6 ms in one Zenoh hop, against 0.2-0.3 ms usually, and at 240 Hz every frame wakes three
 processes in turn (the publisher, the bridge, the subscriber). A ``SCHED_FIFO`` thread
-preempts every normal one as soon as it is woken; at priority 1, the lowest, it still yields
-to the kernel's own real-time threads, and the kernel's real-time throttling
-(``/proc/sys/kernel/sched_rt_runtime_us``, 95 % by default) leaves the other processes their
-share should it ever spin.
+preempts every normal one as soon as it is woken (not one of its own priority: those take
+turns as each blocks); priority 1, the lowest, still yields to the kernel's own real-time
+threads. Should one spin, the kernel's real-time throttling (``sched_rt_runtime_us``: 950,000
+of every 1,000,000 us by default, none where it is -1) leaves normal tasks 5 % of a CPU.
 
 ``request_realtime(priority)`` puts every thread of this process under ``SCHED_FIFO``; the
-threads it starts later (Zenoh's, ONNX Runtime's) inherit the policy. ``handbridge serve``
-and ``publish`` ask for priority 1 by default (``--realtime-priority``, setting
-``realtime_priority``; 0 turns it off); ``handbridge bench`` passes its own flag to both and
-takes it for the run, its subscriber's Zenoh session and its own thread
-(``threads_started_within``: the calling thread and the threads started in the block, so
-that a caller's process keeps its policy). It needs root,
-``CAP_SYS_NICE`` or an ``rtprio`` limit (``ulimit -r``, ``/etc/security/limits.conf``);
-where it is refused, or on an OS without the call, the process says why in its log (the
-bridge also in its status) and runs at normal priority. Measured: docs/measurements.md,
-"Real-time priority".
+threads it starts later (Zenoh's, ONNX Runtime's) inherit the policy, which is why the
+commands ask before they open Zenoh: zenoh-python keeps one set of runtime threads per
+process, started with the first session. ``handbridge serve``, ``publish`` and ``bench``
+ask for priority 1 by default (``--realtime-priority``, setting ``realtime_priority``; 0
+turns it off); ``process_policy()`` says what is in force. It needs root, ``CAP_SYS_NICE`` or
+an ``rtprio`` limit (``ulimit -r``, ``/etc/security/limits.conf``); where it is refused, or
+on an OS without the call, the process says why in its log (the bridge also in its status)
+and keeps the policy it had. Measured: docs/measurements.md, "Real-time priority".
 """
 
 from __future__ import annotations
@@ -27,8 +25,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-from collections.abc import Iterator
-from contextlib import contextmanager
 
 log = logging.getLogger(__name__)
 DEFAULT_PRIORITY = 1
@@ -65,7 +61,7 @@ def add_argument(parser: argparse.ArgumentParser, default: int | None = DEFAULT_
 def request_realtime(priority: int, tasks: str = TASKS) -> str:
     """Put every thread of this process (the ids in ``tasks``) under ``SCHED_FIFO`` at
     priority (1-99; 0: leave the policy alone). Returns the state: "off", "SCHED_FIFO N",
-    "refused: <why>" (nothing changed, logged) or "unsupported: <why>".
+    "refused: <why>" (logged; each thread keeps the policy it had) or "unsupported: <why>".
     """
     if not valid_priority(priority):
         raise ValueError(f"real-time priority must be an integer in 0-{MAX_PRIORITY}, "
@@ -73,64 +69,68 @@ def request_realtime(priority: int, tasks: str = TASKS) -> str:
     if priority == 0:
         return "off"
     if not hasattr(os, "sched_setscheduler"):
-        return _unsupported("this OS has no sched_setscheduler")
-    try:
-        threads = sorted(int(t) for t in os.listdir(tasks))
-    except OSError:
-        threads = [0]  # no /proc: this thread, and those it starts later
+        log.warning("real-time priority unsupported (this OS has no sched_setscheduler): "
+                    "running at normal priority")
+        return "unsupported: this OS has no sched_setscheduler"
+    before = _policies(_threads(tasks))
     param = os.sched_param(priority)
     try:
-        for tid in threads:
+        for tid in before:
             try:
                 os.sched_setscheduler(tid, os.SCHED_FIFO, param)
             except ProcessLookupError:  # a thread that ended meanwhile
                 continue
     except OSError as exc:
-        _normal(threads)
+        _restore(before)
         why = exc.strerror or str(exc)
         log.warning("real-time priority %d refused (%s; needs root, CAP_SYS_NICE or an rtprio "
                     "limit): running at normal priority", priority, why)
         return f"refused: {why}"
-    log.info("real-time priority: SCHED_FIFO %d for %d thread(s)", priority, len(threads))
+    log.info("real-time priority: SCHED_FIFO %d for %d thread(s)", priority, len(before))
     return f"SCHED_FIFO {priority}"
 
 
-@contextmanager
-def threads_started_within(priority: int) -> Iterator[str]:
-    """The calling thread, for the block's length, and the threads started inside it (a
-    Zenoh session's, opened there), which inherit it, run under ``SCHED_FIFO`` at priority.
-    Yields the state, as ``request_realtime``.
+def process_policy(tasks: str = TASKS) -> str:
+    """The policy in force for this process's threads: "SCHED_FIFO N" (all of them, at N),
+    "normal" (none under a real-time policy), "mixed: K of T threads SCHED_FIFO" or
+    "unknown" (no way to ask).
     """
-    if not valid_priority(priority):
-        raise ValueError(f"real-time priority must be an integer in 0-{MAX_PRIORITY}, "
-                         f"got {priority!r}")
-    if priority == 0 or not hasattr(os, "sched_setscheduler"):
-        yield "off" if priority == 0 else _unsupported("this OS has no sched_setscheduler")
-        return
-    before = os.sched_getscheduler(0), os.sched_getparam(0)
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except OSError as exc:
-        why = exc.strerror or str(exc)
-        log.warning("real-time priority %d refused (%s): running at normal priority",
-                    priority, why)
-        yield f"refused: {why}"
-        return
-    try:
-        yield f"SCHED_FIFO {priority}"
-    finally:
-        os.sched_setscheduler(0, *before)
+    if not hasattr(os, "sched_getscheduler"):
+        return "unknown"
+    policies = _policies(_threads(tasks))
+    fifo = [p.sched_priority for policy, p in policies.values() if policy == os.SCHED_FIFO]
+    if not policies:
+        return "unknown"
+    if not fifo:
+        return "normal"
+    if len(fifo) == len(policies) and len(set(fifo)) == 1:
+        return f"SCHED_FIFO {fifo[0]}"
+    return f"mixed: {len(fifo)} of {len(policies)} threads SCHED_FIFO"
 
 
-def _normal(threads: list[int]) -> None:
-    """Put threads back to the normal policy (after a refusal half-way)."""
+def _threads(tasks: str) -> list[int]:
+    """The thread ids of this process (``tasks``; without /proc: [0], this thread)."""
+    try:
+        return sorted(int(t) for t in os.listdir(tasks))
+    except OSError:
+        return [0]
+
+
+def _policies(threads: list[int]) -> dict[int, tuple[int, os.sched_param]]:
+    """Each thread's (policy, param); threads that ended meanwhile left out."""
+    out = {}
     for tid in threads:
         try:
-            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            out[tid] = os.sched_getscheduler(tid), os.sched_getparam(tid)
         except OSError:
-            pass
+            continue
+    return out
 
 
-def _unsupported(why: str) -> str:
-    log.warning("real-time priority unsupported (%s): running at normal priority", why)
-    return f"unsupported: {why}"
+def _restore(policies: dict[int, tuple[int, os.sched_param]]) -> None:
+    """Give threads back the policies they had (after a refusal half-way)."""
+    for tid, (policy, param) in policies.items():
+        try:
+            os.sched_setscheduler(tid, policy, param)
+        except OSError:
+            continue

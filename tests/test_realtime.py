@@ -7,15 +7,42 @@ import logging
 import os
 import subprocess
 import sys
-import threading
 
 import pytest
 
 from bridge import realtime
-from bridge.realtime import priority_arg, request_realtime, threads_started_within, valid_priority
+from bridge.realtime import priority_arg, process_policy, request_realtime, valid_priority
 
 linux_only = pytest.mark.skipif(not hasattr(os, "sched_setscheduler"),
                                 reason="no sched_setscheduler on this OS")
+
+
+class _FakeScheduler:
+    """os.sched_* on fake thread ids: a policy table; set() raises where told."""
+
+    def __init__(self, monkeypatch, policies: dict[int, tuple[int, int]], fail: dict[int, OSError]):
+        self.policies, self.fail, self.calls = dict(policies), fail, []
+        for name, fn in (("sched_setscheduler", self.set), ("sched_getscheduler", self.get),
+                         ("sched_getparam", self.param)):
+            monkeypatch.setattr(os, name, fn, raising=False)
+
+    def set(self, tid, policy, param):
+        self.calls.append((tid, policy, param.sched_priority))
+        if tid in self.fail and policy == os.SCHED_FIFO:
+            raise self.fail[tid]
+        self.policies[tid] = (policy, param.sched_priority)
+
+    def get(self, tid):
+        return self.policies[tid][0]
+
+    def param(self, tid):
+        return os.sched_param(self.policies[tid][1])
+
+
+def _tasks(tmp_path, tids):
+    for tid in tids:
+        (tmp_path / str(tid)).mkdir()
+    return str(tmp_path)
 
 
 def test_a_priority_is_an_integer_from_0_to_99():
@@ -32,93 +59,69 @@ def test_a_priority_is_an_integer_from_0_to_99():
 def test_priority_0_leaves_the_policy_alone(monkeypatch):
     monkeypatch.setattr(os, "sched_setscheduler", None, raising=False)  # would fail if called
     assert request_realtime(0) == "off"
-    with threads_started_within(0) as state:
-        assert state == "off"
 
 
 @linux_only
-def test_every_thread_and_those_started_later_get_the_policy_or_none_does():
-    """In a child process (this one keeps its policy): as root SCHED_FIFO everywhere, else a
-    refusal and the normal policy everywhere.
+def test_every_thread_and_zenohs_get_the_policy_or_none_does():
+    """In a child process (this one keeps its policy): as root SCHED_FIFO everywhere, Zenoh's
+    runtime threads included, else a refusal and the normal policy everywhere.
     """
     code = """
-import os, threading, time
-from bridge.realtime import request_realtime
+import threading, zenoh
+from bridge.realtime import process_policy, request_realtime
+from bridge.zenoh_config import loopback_config
 early = threading.Event(); threading.Thread(target=early.wait, daemon=True).start()
 state = request_realtime(1)
-late = []
-t = threading.Thread(target=lambda: late.append(os.sched_getscheduler(0))); t.start(); t.join()
-tids = [int(x) for x in os.listdir("/proc/self/task")]
-print(state)
-print(sorted({os.sched_getscheduler(tid) for tid in tids}), late)
+with zenoh.open(loopback_config()) as session:
+    print(state); print(process_policy())
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=60, check=True).stdout.splitlines()
-    state, policies = out[0], out[1]
+    state, policy = out[0], out[1]
     if state == "SCHED_FIFO 1":
-        assert policies == f"[{os.SCHED_FIFO}] [{os.SCHED_FIFO}]"
+        assert policy == "SCHED_FIFO 1"
     else:
-        assert state.startswith("refused: ")
-        assert policies == f"[{os.SCHED_OTHER}] [{os.SCHED_OTHER}]"
+        assert state.startswith("refused: ") and policy == "normal"
 
 
-def test_a_refusal_is_logged_and_undoes_the_threads_already_set(tmp_path, monkeypatch, caplog):
-    for tid in (11, 12, 13):
-        (tmp_path / str(tid)).mkdir()
-    calls = []
-
-    def setscheduler(tid, policy, param):
-        calls.append((tid, policy))
-        if tid == 12 and policy == os.SCHED_FIFO:
-            raise PermissionError(1, "Operation not permitted")
-
-    monkeypatch.setattr(os, "sched_setscheduler", setscheduler, raising=False)
-    monkeypatch.setattr(os, "SCHED_FIFO", 1, raising=False)
-    monkeypatch.setattr(os, "SCHED_OTHER", 0, raising=False)
+def test_a_refusal_is_logged_and_gives_each_thread_its_own_policy_back(tmp_path, monkeypatch,
+                                                                       caplog):
+    batch = getattr(os, "SCHED_BATCH", 3)
+    sched = _FakeScheduler(monkeypatch, {11: (batch, 0), 12: (0, 0), 13: (0, 0)},
+                           {12: PermissionError(1, "Operation not permitted")})
     with caplog.at_level(logging.WARNING, logger="bridge.realtime"):
-        state = request_realtime(3, tasks=str(tmp_path))
-    assert state == "refused: Operation not permitted"
-    assert "normal priority" in caplog.text
-    assert calls[:2] == [(11, 1), (12, 1)] and (11, 0) in calls[2:]  # 11 put back
+        state = request_realtime(3, tasks=_tasks(tmp_path, (11, 12, 13)))
+    assert state == "refused: Operation not permitted" and "normal priority" in caplog.text
+    assert sched.calls[:2] == [(11, os.SCHED_FIFO, 3), (12, os.SCHED_FIFO, 3)]
+    assert sched.policies == {11: (batch, 0), 12: (0, 0), 13: (0, 0)}  # 11 back to SCHED_BATCH
 
 
 def test_a_thread_that_ended_meanwhile_is_skipped(tmp_path, monkeypatch):
-    for tid in (21, 22):
-        (tmp_path / str(tid)).mkdir()
-    done = []
-
-    def setscheduler(tid, policy, param):
-        if tid == 21:
-            raise ProcessLookupError(3, "No such process")
-        done.append((tid, param.sched_priority))
-
-    monkeypatch.setattr(os, "sched_setscheduler", setscheduler, raising=False)
-    assert request_realtime(2, tasks=str(tmp_path)) == "SCHED_FIFO 2"
-    assert done == [(22, 2)]
+    sched = _FakeScheduler(monkeypatch, {21: (0, 0), 22: (0, 0)},
+                           {21: ProcessLookupError(3, "No such process")})
+    assert request_realtime(2, tasks=_tasks(tmp_path, (21, 22))) == "SCHED_FIFO 2"
+    assert sched.policies[22] == (os.SCHED_FIFO, 2) and sched.policies[21] == (0, 0)
 
 
-def test_an_os_without_the_call_runs_at_normal_priority(monkeypatch, caplog):
+def test_the_policy_in_force_is_read_off_every_thread(tmp_path, monkeypatch):
+    fifo = os.SCHED_FIFO if hasattr(os, "SCHED_FIFO") else 1
+    monkeypatch.setattr(os, "SCHED_FIFO", fifo, raising=False)
+    tasks = _tasks(tmp_path, (1, 2, 3))
+    _FakeScheduler(monkeypatch, {1: (fifo, 4), 2: (fifo, 4), 3: (fifo, 4)}, {})
+    assert process_policy(tasks) == "SCHED_FIFO 4"
+    _FakeScheduler(monkeypatch, {1: (fifo, 4), 2: (0, 0), 3: (0, 0)}, {})
+    assert process_policy(tasks) == "mixed: 1 of 3 threads SCHED_FIFO"
+    _FakeScheduler(monkeypatch, {1: (0, 0), 2: (0, 0), 3: (0, 0)}, {})
+    assert process_policy(tasks) == "normal"
+
+
+def test_an_os_without_the_call_keeps_its_policy(monkeypatch, caplog):
     monkeypatch.delattr(os, "sched_setscheduler", raising=False)
+    monkeypatch.delattr(os, "sched_getscheduler", raising=False)
     with caplog.at_level(logging.WARNING, logger="bridge.realtime"):
         assert request_realtime(1).startswith("unsupported: ")
-        with threads_started_within(1) as state:
-            assert state.startswith("unsupported: ")
     assert "normal priority" in caplog.text
-
-
-@linux_only
-def test_threads_started_within_the_block_inherit_it_and_the_caller_gets_its_own_back():
-    before = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
-    seen = []
-    with threads_started_within(1) as state:
-        t = threading.Thread(target=lambda: seen.append(os.sched_getscheduler(0)))
-        t.start()
-        t.join()
-    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
-    if state == "SCHED_FIFO 1":
-        assert seen == [os.SCHED_FIFO]
-    else:
-        assert state.startswith("refused: ") and seen == [before[0]]
+    assert process_policy() == "unknown"
 
 
 def test_the_commands_take_the_flag():

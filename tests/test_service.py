@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import os
 
 import zenoh
 
@@ -61,15 +60,6 @@ def test_the_cpu_latency_request_is_held_while_the_service_runs(tmp_path, monkey
     assert service.counters_dict()["cpu_latency"] == "released"
 
 
-def test_a_service_in_another_process_leaves_its_scheduling_alone():
-    before = os.sched_getscheduler(0) if hasattr(os, "sched_getscheduler") else None
-    service = BridgeService(BridgeSettings(realtime_priority=5), zenoh.Config(), print,
-                            warm_up=False)
-    assert service.counters_dict()["realtime"] == "off"  # only handbridge serve sets it
-    if before is not None:
-        assert os.sched_getscheduler(0) == before
-
-
 def test_the_status_says_where_the_shape_arithmetic_runs():
     from bridge.tracking.tracker import TrackerConfig, shape_backend
 
@@ -95,7 +85,6 @@ def test_serve_flags_override_the_settings_file(tmp_path):
     from bridge.service import settings_from_args
 
     path = tmp_path / "bridge.json"
-    path.write_text('{"bridge_id": "lab", "method": "pca", "cpu_latency_us": 50}')
     path.write_text('{"bridge_id": "lab", "method": "pca", "cpu_latency_us": 50, '
                     '"realtime_priority": 7}')
     argv = ["serve", "--settings", str(path), "--method", "multi", "--hands", "2",

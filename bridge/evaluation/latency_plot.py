@@ -27,6 +27,7 @@ import numpy as np
 
 from ..demo_data import demo_calibrations, demo_sides
 from ..realtime import add_argument as add_realtime_argument
+from ..realtime import request_realtime
 from .pipeline_bench import default_data, run_bench
 
 TARGET_MS = 2.5
@@ -99,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("docs/figures/bench_latency.png"))
     p.add_argument("--json", type=Path, help="write the report with its per-frame values")
     args = p.parse_args(argv)
+    request_realtime(args.realtime_priority)  # before this process opens Zenoh
     report = run_bench(default_data(args.hands), args.rate, args.hands, args.seconds, True,
                        sweep=False, calibrations=demo_calibrations(demo_sides(args.hands)),
                        per_frame=True, resample=args.resample,

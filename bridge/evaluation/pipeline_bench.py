@@ -18,9 +18,10 @@ with ``--cpu-latency-us US`` (``bridge.cpu_latency``; the request holds for ever
 publisher's and this process's too); ``--settings FILE`` starts it with that settings file
 (``handbridge serve --settings``; the bench's hands and calibrations go on top).
 ``--realtime-priority N`` (default 1, 0: normal) is passed to the bridge and the publisher and
-taken by this process's Zenoh session (``bridge.realtime``): each process on the path wakes
-for its frame at once instead of at the next tick (docs/measurements.md, "Real-time
-priority"); the report names it (``realtime_priority``, ``subscriber_realtime``, the bridge's
+taken by this process before it opens Zenoh (``bridge.realtime``): each process on the path
+wakes for its frame at once (docs/measurements.md, "Real-time priority"); the report names it
+and what each process got (``realtime_priority``, ``publisher_realtime``,
+``subscriber_realtime``: this process's threads when its session was open; the bridge's
 ``realtime`` counter). Default data: the shipped demo recording (han2018 User 4) with each
 hand's shipped IK calibration (``bridge.demo_data``); with other data the bridge calibrates
 each hand itself (``bridge.auto_calibration``).
@@ -70,7 +71,7 @@ from ..cpu_steal import read_cpu_times, steal_fraction
 from ..cpus import pin_this_thread, start_on_own_core
 from ..demo_data import calibration_flags, demo_calibrations, demo_recordings, demo_sides
 from ..keys import alive_key, status_key
-from ..realtime import DEFAULT_PRIORITY, threads_started_within
+from ..realtime import DEFAULT_PRIORITY, process_policy, request_realtime
 from ..realtime import add_argument as add_realtime_argument
 from ..zenoh_config import free_tcp_port, loopback_config
 from .monitor import PoseMonitor
@@ -130,10 +131,11 @@ class _Markers:
 
 def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float, bursts: bool,
             seed: int = 0, resample: bool = False,
-            realtime_priority: int = DEFAULT_PRIORITY) -> int:
+            realtime_priority: int = DEFAULT_PRIORITY) -> tuple[int, str]:
     """Run ``handbridge publish`` to the end, connected to every endpoint (resample: the
     recordings interpolated to rate; realtime_priority: its ``--realtime-priority``); the
-    frames it put (its last "sent N frames" line), or RuntimeError when it fails.
+    frames it put (its last "sent N frames" line) and its scheduling (its "scheduling:"
+    line), or RuntimeError when it fails.
     """
     frames = max(1, int(round(rate * seconds)))
     connect = [a for e in endpoints for a in ("--connect", e)]
@@ -145,7 +147,8 @@ def publish(endpoints: list[str], data: list[Path], rate: float, seconds: float,
     counts = re.findall(r"sent (\d+) frames", done.stdout)
     if done.returncode != 0 or not counts:
         raise RuntimeError(f"handbridge publish failed ({done.returncode}): {done.stderr[-2000:]}")
-    return int(counts[-1])
+    policy = re.search(r"^scheduling: (.*)$", done.stdout, re.MULTILINE)
+    return int(counts[-1]), policy.group(1) if policy else "unknown"
 
 
 def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts: bool,
@@ -180,17 +183,18 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
              *flags),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     ))
-    try:  # this thread too while it runs (it reads the publisher's output under the GIL)
-        with (threads_started_within(realtime_priority) as subscriber_realtime,
-              zenoh.open(loopback_config(listen=[mine], connect=[endpoint])) as session):
+    try:
+        with zenoh.open(loopback_config(listen=[mine], connect=[endpoint])) as session:
+            subscriber_realtime = process_policy()  # handbridge bench asked before any Zenoh
             wait_for_bridge(session, BRIDGE_ID, 120.0, bridge)
             monitor, markers = PoseMonitor(session, SOURCE_ID), _Markers(session)
             time.sleep(0.3)
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
             before = read_cpu_times()
-            sent = publish([endpoint, mine], data, rate, seconds, bursts, resample=resample,
-                           realtime_priority=realtime_priority)
+            sent, publisher_realtime = publish([endpoint, mine], data, rate, seconds, bursts,
+                                               resample=resample,
+                                               realtime_priority=realtime_priority)
             time.sleep(0.5)
             stolen = steal_fraction(before, read_cpu_times())
             main = monitor.summary()
@@ -205,8 +209,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             while sweep and max_rate and r <= MAX_SWEEP_HZ:
                 monitor.reset()
                 time.sleep(SWEEP_SECONDS / 4)  # a silence: the bridge takes it as a restart
-                swept = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1,
-                                resample=resample, realtime_priority=realtime_priority)
+                swept, _ = publish([endpoint, mine], data, r, SWEEP_SECONDS, bursts, seed=1,
+                                   resample=resample, realtime_priority=realtime_priority)
                 time.sleep(0.3)
                 got = monitor.summary().frames_received
                 sweep_log.append({"rate_hz": r, "sent": swept, "received": got})
@@ -246,6 +250,7 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
         "cpu_latency_us": cpu_latency_us,
         "bridge_settings": None if settings is None else str(settings),
         "realtime_priority": realtime_priority,
+        "publisher_realtime": publisher_realtime,
         "subscriber_realtime": subscriber_realtime,
         "data": [str(p) for p in data],
         "calibration": ({side: str(p) for side, p in calibrations.items()} if calibrations
@@ -297,6 +302,7 @@ def run(args: argparse.Namespace) -> int:
     if not (args.rate > 0 and args.seconds > 0):
         print("handbridge bench: --rate and --seconds must be positive", file=sys.stderr)
         return 2
+    request_realtime(args.realtime_priority)  # this process: before its Zenoh threads start
     try:
         report = run_bench(data, args.rate, args.hands, args.seconds, args.occlusion_bursts,
                            calibrations=calibrations, resample=args.resample,

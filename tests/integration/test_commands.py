@@ -21,8 +21,14 @@ import zenoh
 from bridge.cpu_latency import read_cpuidle_driver
 from bridge.cpus import cpu_split
 from bridge.demo_data import demo_calibrations
-from bridge.evaluation.pipeline_bench import default_data, run_bench, wait_for_bridge
+from bridge.evaluation.pipeline_bench import (
+    default_data,
+    query_counters,
+    run_bench,
+    wait_for_bridge,
+)
 from bridge.labeling.model import DEFAULT_MODELS
+from bridge.realtime import process_policy
 from bridge.zenoh_config import loopback_config
 
 pytestmark = pytest.mark.zenoh
@@ -43,6 +49,8 @@ def test_serve_shuts_down_cleanly_on_a_signal(free_port, sig):
     try:
         with zenoh.open(loopback_config(connect=[endpoint])) as session:
             wait_for_bridge(session, "sig", 60.0, proc)
+            realtime = query_counters(session, "sig")["realtime"]  # the default: SCHED_FIFO 1
+            assert realtime == "SCHED_FIFO 1" or realtime.startswith("refused: "), realtime
             proc.send_signal(sig)
             _, err = proc.communicate(timeout=20)
             assert proc.returncode == 0, err
@@ -132,10 +140,13 @@ def test_bench_reports_the_documented_keys(tmp_path):
     held = report["bridge_counters"]["cpu_latency"]
     assert held.startswith(("held 50 us", "refused: ")), held  # held: maybe without effect
     assert report["bridge_settings"] == str(settings)
-    # the bridge, the publisher and this subscriber asked for SCHED_FIFO 1: all got it or none
+    # the bridge and the publisher asked for SCHED_FIFO 1 (both got it, or neither); this
+    # process keeps its own policy (run_bench asks nothing: handbridge bench does)
     assert report["realtime_priority"] == 1
-    assert report["bridge_counters"]["realtime"] == report["subscriber_realtime"]
-    assert report["subscriber_realtime"] in ("SCHED_FIFO 1", "refused: Operation not permitted")
+    got = report["publisher_realtime"]
+    assert report["bridge_counters"]["realtime"] == got
+    assert got == "SCHED_FIFO 1" or got.startswith("refused: "), got
+    assert report["subscriber_realtime"] == process_policy()
     counters = report["bridge_counters"]  # the fast pinky at frames 193-195: deferred relabels
     assert counters["deferred"] >= 3 or report["frames_sent"] < 197, counters
     assert 0 <= counters["deferred_overturned"] <= counters["deferred"]
