@@ -74,10 +74,12 @@ def draw(report: dict[str, Any], out: Path) -> None:
         axis.set_minor_locator(NullLocator())
         axis.set_minor_formatter(NullFormatter())
     affinity = report.get("cpu_affinity")
+    policy = report.get("bridge_counters", {}).get("realtime")
     fig.suptitle(f"handbridge bench: {report['rate_hz']:g} Hz, {report['hands']} hand(s), "
                  f"occlusion bursts, {report['frames_received']} frames, "
                  f"{report['dropped']} dropped; {report['machine']['cpus']} cores"
-                 + (", bridge on a core of its own" if affinity else ""), fontsize=10)
+                 + (", bridge on a core of its own" if affinity else "")
+                 + (f"; bridge {policy}" if policy else ""), fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
