@@ -44,7 +44,7 @@ import zenoh
 from . import keys
 from .errors import HandbridgeError
 from .realtime import add_argument as add_realtime_argument
-from .realtime import process_policy, request_realtime
+from .realtime import request_realtime
 from .sources import MarkerSource, ReplayConfig, ReplaySource, SourceFrame
 from .wire.convert import MarkerTruthOut, encode_marker_frame, encode_truth
 
@@ -315,8 +315,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"publishing {what} on {keys.markers_key(source_id)}"
           + (f" at {rate:g} Hz" if rate else "") + (" with truth" if args.truth else ""),
           flush=True)  # fmt: skip
-    state = request_realtime(args.realtime_priority)  # before Zenoh's threads: they inherit it
-    print(f"scheduling: {state if args.realtime_priority else process_policy()}", flush=True)
+    # before Zenoh's threads start: they inherit it
+    print(f"scheduling: {request_realtime(args.realtime_priority)}", flush=True)
     stop = threading.Event()
     try:
         with zenoh.open(conf) as session:

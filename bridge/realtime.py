@@ -60,14 +60,15 @@ def add_argument(parser: argparse.ArgumentParser, default: int | None = DEFAULT_
 
 def request_realtime(priority: int, tasks: str = TASKS) -> str:
     """Put every thread of this process (the ids in ``tasks``) under ``SCHED_FIFO`` at
-    priority (1-99; 0: leave the policy alone). Returns the state: "off", "SCHED_FIFO N",
-    "refused: <why>" (logged; each thread keeps the policy it had) or "unsupported: <why>".
+    priority (1-99; 0: leave the policy alone). Returns the state: "SCHED_FIFO N", "refused:
+    <why>" (logged; each thread keeps the policy it had), "unsupported: <why>", or for 0 the
+    policy in force (``process_policy``).
     """
     if not valid_priority(priority):
         raise ValueError(f"real-time priority must be an integer in 0-{MAX_PRIORITY}, "
                          f"got {priority!r}")
     if priority == 0:
-        return "off"
+        return process_policy(tasks)
     if not hasattr(os, "sched_setscheduler"):
         log.warning("real-time priority unsupported (this OS has no sched_setscheduler): "
                     "running at normal priority")

@@ -55,7 +55,7 @@ from .labeling.compiled import backend as view_backend
 from .markerset import default_markerset
 from .pipeline import IKFactory, Pipeline, pinocchio_ik_factory
 from .realtime import add_argument as add_realtime_argument
-from .realtime import process_policy, request_realtime
+from .realtime import request_realtime
 from .settings import BridgeSettings
 from .tracking.hands import SideFn
 from .tracking.tracker import LabelFn, shape_backend
@@ -648,8 +648,7 @@ def run(args: argparse.Namespace) -> int:
 
     old = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     # every thread so far, and those start() opens (Zenoh's), inherit it
-    service.realtime = (request_realtime(settings.realtime_priority)
-                        if settings.realtime_priority else process_policy())
+    service.realtime = request_realtime(settings.realtime_priority)
     try:
         service.start()
     except BridgeConflict as exc:

@@ -56,9 +56,9 @@ def test_a_priority_is_an_integer_from_0_to_99():
         request_realtime(100)
 
 
-def test_priority_0_leaves_the_policy_alone(monkeypatch):
+def test_priority_0_leaves_the_policy_alone_and_says_what_it_is(monkeypatch):
     monkeypatch.setattr(os, "sched_setscheduler", None, raising=False)  # would fail if called
-    assert request_realtime(0) == "off"
+    assert request_realtime(0) == process_policy()
 
 
 @linux_only

@@ -161,7 +161,8 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
     """The whole benchmark; returns the JSON report as a dict (resample: the recordings
     interpolated to each run's rate; cpu_latency_us: the bridge's ``--cpu-latency-us``;
     settings: its ``--settings`` file; realtime_priority: the ``--realtime-priority`` of the
-    bridge and the publisher, and that of this subscriber's Zenoh session, 0: normal).
+    bridge and the publisher, 0: normal; this process keeps its policy, which ``handbridge
+    bench`` sets before it opens Zenoh).
 
     per_frame: also ``report["per_frame"]``, the main run's pose frames in arrival order:
     ``e2e_ms``, ``bridge_ms``, ``wire_in_ms``, ``wire_out_ms`` and ``cnn`` (some hand not
