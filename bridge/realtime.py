@@ -99,9 +99,9 @@ def process_policy(tasks: str = TASKS) -> str:
     if not hasattr(os, "sched_getscheduler"):
         return "unknown"
     policies = _policies(_threads(tasks))
-    fifo = [p.sched_priority for policy, p in policies.values() if policy == os.SCHED_FIFO]
     if not policies:
         return "unknown"
+    fifo = [p.sched_priority for policy, p in policies.values() if policy == os.SCHED_FIFO]
     if not fifo:
         return "normal"
     if len(fifo) == len(policies) and len(set(fifo)) == 1:
