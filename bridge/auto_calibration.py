@@ -6,17 +6,28 @@ confirm them (on the demo 44 % of frames, against 2 % with the hand's own calibr
 ``AutoCalibration`` collects the labeled markers (mm, tracker frame) of the first frames the
 check accepted and, once it has ``frames`` of them, estimates the hand's calibration
 (``bridge.ik.Calibration.estimate``) in a child process, so that the frame thread keeps its
-pace (starting the process holds it once, about 15 ms); the hand's IK takes it over between
-two frames. A failed estimate is logged and the default stays.
+pace; the hand's IK takes it over between two frames. A failed estimate is logged and the
+default stays.
+
+The child is started by a thread of its own at background priority
+(``bridge.realtime.background_priority``), which the child inherits: started from the frame
+thread it ran under the bridge's ``SCHED_FIFO`` and, computing for about a second, held a core
+from the publisher's and the bridge's threads (on the 2-core VM a publisher beside the bridge
+was 108 ms late and sent 54 frames too few in 6 s; 34-52 ms late when only the estimate, not
+the child's start, was moved to background priority). The frame thread only starts that
+thread (it held the frame for about 15 ms when it started the process itself).
 """
 
 from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import threading
 from concurrent.futures import Future, ProcessPoolExecutor
 
 import numpy as np
+
+from .realtime import background_priority
 
 log = logging.getLogger(__name__)
 
@@ -41,18 +52,33 @@ class AutoCalibration:
         self._collected: list[np.ndarray] = []
         self._pool: ProcessPoolExecutor | None = None
         self._future: Future | None = None
+        self._started = False
         self.done = False
         """True once the estimate came back (or failed): nothing more to collect or wait for."""
 
     def add(self, markers_mm: np.ndarray) -> None:
         """Keep the labeled markers (M, 3) mm of a frame the IK check accepted."""
-        if self.done or self._future is not None:
+        if self.done or self._started:
             return
         self._collected.append(np.array(markers_mm, dtype=np.float64))
         if len(self._collected) >= self.frames:
+            self._started = True
+            frames_mm, self._collected = np.stack(self._collected), []
+            threading.Thread(target=self._start, args=(frames_mm,), daemon=True,
+                             name=f"calibrate-{self.side}").start()
+
+    def _start(self, frames_mm: np.ndarray) -> None:
+        """Start the estimate in a child process (on a thread of its own, which the child and
+        the pool's threads inherit the background priority of).
+        """
+        background_priority()
+        try:
             self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
-            self._future = self._pool.submit(_estimate, np.stack(self._collected), self.side)
-            self._collected = []
+            future = self._pool.submit(_estimate, frames_mm, self.side)
+        except Exception as exc:  # no child could start (out of processes or memory)
+            future = Future()
+            future.set_exception(exc)
+        self._future = future
 
     def ready(self):
         """The estimated Calibration, once, when it has come back; else None."""
@@ -60,7 +86,8 @@ class AutoCalibration:
             return None
         future, self._future = self._future, None
         self.done = True
-        self._pool.shutdown(wait=False)
+        if self._pool is not None:
+            self._pool.shutdown(wait=False)
         try:
             cal = future.result()
         except Exception as exc:  # a CalibrationError or a dead child: keep the default

@@ -14,10 +14,14 @@ threads it starts later (Zenoh's, ONNX Runtime's) inherit the policy, which is w
 commands ask before they open Zenoh: zenoh-python keeps one set of runtime threads per
 process, started with the first session. ``handbridge serve``, ``publish`` and ``bench``
 ask for priority 1 by default (``--realtime-priority``, setting ``realtime_priority``; 0
-turns it off); ``process_policy()`` says what is in force. It needs root, ``CAP_SYS_NICE`` or
-an ``rtprio`` limit (``ulimit -r``, ``/etc/security/limits.conf``); where it is refused, or
-on an OS without the call, the process says why in its log (the bridge also in its status)
-and keeps the policy it had. Measured: docs/measurements.md, "Real-time priority".
+turns it off); ``process_policy()`` says what is in force. A child process inherits the
+policy too: one that computes for a second (the bridge's auto-calibration) would hold a core
+from the frames' threads, so it is started from a thread that called
+``background_priority()`` (the normal policy at niceness ``BACKGROUND_NICENESS``). It needs
+root, ``CAP_SYS_NICE`` or an ``rtprio`` limit (``ulimit -r``, ``/etc/security/limits.conf``);
+where it is refused, or on an OS without the call, the process says why in its log (the
+bridge also in its status) and keeps the policy it had. Measured: docs/measurements.md,
+"Real-time priority".
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ import os
 log = logging.getLogger(__name__)
 DEFAULT_PRIORITY = 1
 MAX_PRIORITY = 99
+BACKGROUND_NICENESS = 10
+"""Niceness of background work (``background_priority``): it yields to normal tasks too."""
 TASKS = "/proc/self/task"
 
 
@@ -89,6 +95,22 @@ def request_realtime(priority: int, tasks: str = TASKS) -> str:
         return f"refused: {why}"
     log.info("real-time priority: SCHED_FIFO %d for %d thread(s)", priority, len(before))
     return f"SCHED_FIFO {priority}"
+
+
+def background_priority() -> None:
+    """Put the calling thread under the normal policy at niceness BACKGROUND_NICENESS at
+    least, for background work in a real-time process: the threads and the processes it
+    starts then inherit that instead of ``SCHED_FIFO``. Lowering a priority needs no
+    privilege; where the OS has no such calls nothing changes.
+    """
+    if hasattr(os, "sched_setscheduler"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:  # a SCHED_IDLE thread may not leave it unprivileged: it stays there
+            pass
+    if hasattr(os, "setpriority"):
+        nice = max(os.getpriority(os.PRIO_PROCESS, 0), BACKGROUND_NICENESS)
+        os.setpriority(os.PRIO_PROCESS, 0, nice)  # the calling thread on Linux
 
 
 def process_policy(tasks: str = TASKS) -> str:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -10,6 +13,7 @@ import pytest
 from bridge.auto_calibration import AutoCalibration
 from bridge.ik import Calibration, HandModel
 from bridge.ik.synthetic import observe, trajectory
+from bridge.realtime import BACKGROUND_NICENESS
 
 
 def _wait(auto: AutoCalibration, timeout_s: float = 120.0):
@@ -46,6 +50,19 @@ def test_a_failed_estimate_keeps_the_default(caplog):
     assert "the default stays" in caplog.text
 
 
+def test_a_child_that_cannot_start_keeps_the_default(monkeypatch, caplog):
+    import bridge.auto_calibration as ac
+
+    def no_process(*args, **kwargs):
+        raise OSError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(ac, "ProcessPoolExecutor", no_process)
+    auto = AutoCalibration("right", frames=1)
+    auto.add(np.zeros((19, 3)))
+    assert _wait(auto, 10.0) is None and auto.done
+    assert "Resource temporarily unavailable" in caplog.text and "the default stays" in caplog.text
+
+
 def test_discarded_frames_do_not_count():
     auto = AutoCalibration("right", frames=3)
     auto.add(np.zeros((19, 3)))
@@ -54,3 +71,44 @@ def test_discarded_frames_do_not_count():
     auto.add(np.zeros((19, 3)))
     auto.add(np.zeros((19, 3)))
     assert auto._future is None  # two of three frames: still collecting
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setscheduler"), reason="no sched_setscheduler")
+def test_the_estimate_runs_at_background_priority_under_a_real_time_bridge(tmp_path):
+    """The child would inherit the bridge's SCHED_FIFO and hold a core for its second of work:
+    it runs under the normal policy at BACKGROUND_NICENESS instead, and the frame thread keeps
+    its own policy (as root the parent is really SCHED_FIFO; elsewhere the niceness shows it).
+    """
+    (tmp_path / "probe.py").write_text(
+        "import os\n"
+        "def estimate(frames_mm, side):  # in the child: its policy and niceness\n"
+        "    return os.sched_getscheduler(0), os.getpriority(os.PRIO_PROCESS, 0)\n")
+    code = """
+import os, time
+import numpy as np
+import bridge.auto_calibration as ac
+import probe
+from bridge.realtime import process_policy, request_realtime
+ac._estimate = probe.estimate
+state = request_realtime(1)
+nice = os.getpriority(os.PRIO_PROCESS, 0)
+auto = ac.AutoCalibration("right", frames=1)
+auto.add(np.zeros((19, 3)))
+while auto._future is None or not auto._future.done():
+    time.sleep(0.01)
+print(state); print(process_policy()); print(nice, os.getpriority(os.PRIO_PROCESS, 0))
+print(*auto._future.result())
+"""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, (
+        str(tmp_path), os.environ.get("PYTHONPATH"))))}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, check=True, env=env).stdout.splitlines()
+    state, policy = out[0], out[1]
+    nice, nice_after = (int(v) for v in out[2].split())
+    child_policy, child_nice = (int(v) for v in out[3].split())
+    assert child_policy == os.SCHED_OTHER
+    assert child_nice == max(nice, BACKGROUND_NICENESS) and nice_after == nice
+    if state == "SCHED_FIFO 1":  # the frame thread's own policy is untouched
+        assert policy.startswith("mixed: ") or policy == "SCHED_FIFO 1"
+    else:
+        assert policy == "normal"

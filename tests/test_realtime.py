@@ -11,7 +11,14 @@ import sys
 import pytest
 
 from bridge import realtime
-from bridge.realtime import priority_arg, process_policy, request_realtime, valid_priority
+from bridge.realtime import (
+    BACKGROUND_NICENESS,
+    background_priority,
+    priority_arg,
+    process_policy,
+    request_realtime,
+    valid_priority,
+)
 
 linux_only = pytest.mark.skipif(not hasattr(os, "sched_setscheduler"),
                                 reason="no sched_setscheduler on this OS")
@@ -101,6 +108,31 @@ def test_a_thread_that_ended_meanwhile_is_skipped(tmp_path, monkeypatch):
                            {21: ProcessLookupError(3, "No such process")})
     assert request_realtime(2, tasks=_tasks(tmp_path, (21, 22))) == "SCHED_FIFO 2"
     assert sched.policies[22] == (os.SCHED_FIFO, 2) and sched.policies[21] == (0, 0)
+
+
+def test_background_work_leaves_real_time_and_never_gains_priority(monkeypatch):
+    """The calling thread (id 0) to the normal policy at niceness BACKGROUND_NICENESS, or
+    kept nicer; where leaving its policy is refused (SCHED_IDLE) it is reniced all the same.
+    """
+    fifo = os.SCHED_FIFO if hasattr(os, "SCHED_FIFO") else 1
+    monkeypatch.setattr(os, "SCHED_FIFO", fifo, raising=False)
+    monkeypatch.setattr(os, "SCHED_OTHER", 0, raising=False)
+    nice = {}
+    monkeypatch.setattr(os, "getpriority", lambda which, tid: nice[tid], raising=False)
+    monkeypatch.setattr(os, "setpriority", lambda which, tid, n: nice.__setitem__(tid, n),
+                        raising=False)
+    for start_nice, want_nice in ((0, BACKGROUND_NICENESS), (15, 15)):
+        sched, nice[0] = _FakeScheduler(monkeypatch, {0: (fifo, 1)}, {}), start_nice
+        background_priority()
+        assert sched.policies[0] == (0, 0) and nice[0] == want_nice
+
+    def refuse(tid, policy, param):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse, raising=False)
+    nice[0] = 0
+    background_priority()
+    assert nice[0] == BACKGROUND_NICENESS
 
 
 def test_the_policy_in_force_is_read_off_every_thread(tmp_path, monkeypatch):
