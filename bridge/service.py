@@ -159,8 +159,12 @@ class _CnnShare:
         if self._frames < self.window:
             return None
         share, ghosts = self._with_cnn / self._frames, self._with_ghosts / self._frames
-        self._frames = self._with_cnn = self._with_ghosts = 0
+        self.restart()
         return (share, ghosts) if share > self.limit else None
+
+    def restart(self) -> None:
+        """Start a new window (the frames counted so far are forgotten)."""
+        self._frames = self._with_cnn = self._with_ghosts = 0
 
 
 @dataclass
@@ -483,8 +487,17 @@ class BridgeService:
                 c.states[h.state] = c.states.get(h.state, 0) + 1
             self._latency_ns[self._n_latency % len(self._latency_ns)] = t_done - t_recv
             self._n_latency += 1
-        shares = self._cnn_share.add(info.cnn_calls + later.cnn_calls, info.unlabeled_points)
-        if shares is not None and not self.pipeline.calibrating():
+        self._watch_cnn_share(info.cnn_calls + later.cnn_calls, info.unlabeled_points)
+
+    def _watch_cnn_share(self, cnn_calls: int, unlabeled_points: int) -> None:
+        """Count one published frame towards the CNN share's window and warn when a full one
+        is above the limit. While a hand still calibrates itself the window starts over: the
+        frames on the population default say nothing of the calibration that follows (the
+        window's first frames would otherwise blame the hand's own, just estimated).
+        """
+        if self.pipeline.calibrating():
+            self._cnn_share.restart()
+        elif (shares := self._cnn_share.add(cnn_calls, unlabeled_points)) is not None:
             self._warn_cnn_share(*shares)
 
     def _warn_cnn_share(self, share: float, ghosts: float) -> None:

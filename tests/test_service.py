@@ -19,6 +19,36 @@ def test_the_cnn_share_is_reported_only_when_a_window_is_full_and_above_the_limi
     assert [share.add(3) for _ in range(10)][-1] == (1.0, 0.0)  # calls, not their number
     ghosts = [share.add(1, unlabeled_points=2 if k < 7 else 0) for k in range(10)]
     assert ghosts[-1] == (1.0, 0.7)  # and the frames with points no hand labeled
+    assert [share.add(1) for _ in range(5)] == [None] * 5
+    share.restart()  # those five are forgotten
+    assert [share.add(0) for _ in range(10)] == [None] * 10
+
+
+def test_frames_while_a_hand_calibrates_itself_do_not_count_towards_the_cnn_share(caplog):
+    """The population default's high share (before the hand's own calibration) must not end
+    up in a window that blames the calibration the hand has just got.
+    """
+    def never(*args, **kwargs):
+        raise AssertionError("no labeling here")
+
+    class Calibrating:
+        now = True
+
+        def calibrating(self):
+            return self.now
+
+    service = BridgeService(BridgeSettings(), zenoh.Config(), never, warm_up=False)
+    service.pipeline, service._cnn_share = Calibrating(), _CnnShare(window=10, limit=0.2)
+    with caplog.at_level(logging.WARNING, logger="bridge.service"):
+        for _ in range(25):
+            service._watch_cnn_share(1, 0)  # on the default: the CNN every frame
+        service.pipeline.now = False
+        for k in range(10):
+            service._watch_cnn_share(1 if k < 2 else 0, 0)  # own calibration: 2 of 10
+        assert not caplog.records
+        for _ in range(10):
+            service._watch_cnn_share(1, 0)  # and then the CNN every frame again
+    assert len(caplog.records) == 1 and "100 % of the last 10 frames" in caplog.text
 
 
 def test_a_high_cnn_share_is_put_down_to_ghosts_or_to_the_calibration(caplog):
