@@ -13,9 +13,10 @@ The child is started by a thread of its own at background priority
 (``bridge.realtime.background_priority``), which the child inherits: started from the frame
 thread it ran under the bridge's ``SCHED_FIFO`` and, computing for about a second, held a core
 from the publisher's and the bridge's threads (on the 2-core VM a publisher beside the bridge
-was 108 ms late and sent 54 frames too few in 6 s; 34-52 ms late when only the estimate, not
-the child's start, was moved to background priority). The frame thread only starts that
-thread (it held the frame for about 15 ms when it started the process itself).
+was 105-108 ms late and sent 674-680 frames in 6 s instead of 724-725:
+``docs/bench/autocal_1222/``). The frame thread only starts that thread (it spent about 15 ms
+on the frame when it started the process itself); the thread still takes the interpreter
+lock for parts of the start, which the frame thread may wait for.
 """
 
 from __future__ import annotations
@@ -44,6 +45,13 @@ def _estimate(frames_mm: np.ndarray, side: str):
                                 source=f"bridge: first {len(frames_mm)} accepted frames")
 
 
+def _failed(exc: BaseException) -> Future:
+    """A future that holds exc (the estimate could not even start)."""
+    future: Future = Future()
+    future.set_exception(exc)
+    return future
+
+
 class AutoCalibration:
     """Collects one hand's accepted frames, then estimates its calibration off the frame path."""
 
@@ -64,20 +72,23 @@ class AutoCalibration:
         if len(self._collected) >= self.frames:
             self._started = True
             frames_mm, self._collected = np.stack(self._collected), []
-            threading.Thread(target=self._start, args=(frames_mm,), daemon=True,
-                             name=f"calibrate-{self.side}").start()
+            try:
+                threading.Thread(target=self._start, args=(frames_mm,), daemon=True,
+                                 name=f"calibrate-{self.side}").start()
+            except RuntimeError as exc:  # no thread to start it from
+                self._future = _failed(exc)
 
     def _start(self, frames_mm: np.ndarray) -> None:
         """Start the estimate in a child process (on a thread of its own, which the child and
-        the pool's threads inherit the background priority of).
+        the pool's threads inherit the background priority of). Whatever fails here ends
+        as the future's exception, so that ``ready`` reports it and the default stays.
         """
-        background_priority()
         try:
+            background_priority()
             self._pool = ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"))
             future = self._pool.submit(_estimate, frames_mm, self.side)
         except Exception as exc:  # no child could start (out of processes or memory)
-            future = Future()
-            future.set_exception(exc)
+            future = _failed(exc)
         self._future = future
 
     def ready(self):

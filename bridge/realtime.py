@@ -14,14 +14,15 @@ threads it starts later (Zenoh's, ONNX Runtime's) inherit the policy, which is w
 commands ask before they open Zenoh: zenoh-python keeps one set of runtime threads per
 process, started with the first session. ``handbridge serve``, ``publish`` and ``bench``
 ask for priority 1 by default (``--realtime-priority``, setting ``realtime_priority``; 0
-turns it off); ``process_policy()`` says what is in force. A child process inherits the
-policy too: one that computes for a second (the bridge's auto-calibration) would hold a core
-from the frames' threads, so it is started from a thread that called
-``background_priority()`` (the normal policy at niceness ``BACKGROUND_NICENESS``). It needs
-root, ``CAP_SYS_NICE`` or an ``rtprio`` limit (``ulimit -r``, ``/etc/security/limits.conf``);
-where it is refused, or on an OS without the call, the process says why in its log (the
-bridge also in its status) and keeps the policy it had. Measured: docs/measurements.md,
-"Real-time priority".
+turns it off); ``process_policy()`` says what is in force. It needs root, ``CAP_SYS_NICE``
+or an ``rtprio`` limit (``ulimit -r``, ``/etc/security/limits.conf``); where it is refused,
+or on an OS without the call, the process says why in its log (the bridge also in its status)
+and keeps the policy it had. Measured: docs/measurements.md, "Real-time priority".
+
+A child process inherits the policy too: one that computes for a second (the bridge's
+auto-calibration) would hold a core from the frames' threads, so it is started from a thread
+that called ``background_priority()`` (the normal policy, niceness at least
+``BACKGROUND_NICENESS``; no privilege needed).
 """
 
 from __future__ import annotations

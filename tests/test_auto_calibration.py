@@ -63,6 +63,33 @@ def test_a_child_that_cannot_start_keeps_the_default(monkeypatch, caplog):
     assert "Resource temporarily unavailable" in caplog.text and "the default stays" in caplog.text
 
 
+def test_a_start_that_fails_anywhere_keeps_the_default(monkeypatch, caplog):
+    """No thread to start from, or the priority call refused: the hand does not wait for an
+    estimate for ever (it would count as calibrating, and the CNN-share window with it).
+    """
+    import bridge.auto_calibration as ac
+
+    def refused():
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(ac, "background_priority", refused)
+    auto = AutoCalibration("right", frames=1)
+    auto.add(np.zeros((19, 3)))
+    assert _wait(auto, 10.0) is None and auto.done and "not permitted" in caplog.text
+
+    class NoThread:
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def start(self):
+            raise RuntimeError("can't start new thread")
+
+    monkeypatch.setattr(ac.threading, "Thread", NoThread)
+    auto = AutoCalibration("left", frames=1)
+    auto.add(np.zeros((19, 3)))
+    assert _wait(auto, 10.0) is None and auto.done and "can't start new thread" in caplog.text
+
+
 def test_discarded_frames_do_not_count():
     auto = AutoCalibration("right", frames=3)
     auto.add(np.zeros((19, 3)))
@@ -70,7 +97,7 @@ def test_discarded_frames_do_not_count():
     auto.discard()  # e.g. the bridge's warm-up frame, another hand
     auto.add(np.zeros((19, 3)))
     auto.add(np.zeros((19, 3)))
-    assert auto._future is None  # two of three frames: still collecting
+    assert not auto._started and len(auto._collected) == 2  # two of three: still collecting
 
 
 @pytest.mark.skipif(not hasattr(os, "sched_setscheduler"), reason="no sched_setscheduler")
