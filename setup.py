@@ -17,6 +17,10 @@ per-view arithmetic (PalmP, PCA and view frames but for their eigenvectors, dept
 distances to the predicted markers, the matching's costs and its obvious answers, the triad's
 side errors, the hand's radius), the same way
 (``bridge.labeling.compiled``, ``tests/labeling/test_view_kernel.py``).
+
+A wheel also carries the shipped models: ``build_py`` copies ``models/`` (the ONNX files, their
+cards, the README) into the package as ``bridge/models``, where an installed bridge finds them
+(``bridge.labeling.model.shipped_models``); an editable install reads ``models/`` in place.
 """
 
 from __future__ import annotations
@@ -26,6 +30,10 @@ import warnings
 from pathlib import Path
 
 from setuptools import setup
+from setuptools.command.build_py import build_py
+
+MODELS = Path(__file__).resolve().parent / "models"
+MODEL_FILES = ("*.onnx", "*.json", "README.md")
 
 # the kernels reproduce numpy's and scipy's arithmetic to the bit, and numpy never fuses a
 # multiply and an add: no FMA contraction (GCC's default in C++, Clang's within a statement,
@@ -77,4 +85,19 @@ def kernel_extensions() -> list:
     )]
 
 
-setup(ext_modules=kernel_extensions())
+class BuildPyWithModels(build_py):
+    """build_py, and the shipped models copied into the built package as bridge/models."""
+
+    def run(self) -> None:
+        super().run()
+        if getattr(self, "editable_mode", False):  # the checkout's models/ is read in place
+            return
+        target = Path(self.build_lib) / "bridge" / "models"
+        self.mkpath(str(target))
+        for pattern in MODEL_FILES:
+            for path in sorted(MODELS.glob(pattern)):
+                self.copy_file(str(path), str(target / path.name))
+
+
+if __name__ == "__main__":  # as the build backend runs it; tests import BuildPyWithModels
+    setup(ext_modules=kernel_extensions(), cmdclass={"build_py": BuildPyWithModels})

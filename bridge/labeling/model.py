@@ -16,7 +16,20 @@ import onnxruntime as ort
 from ..errors import ModelError
 from .image import SIZE
 
-DEFAULT_MODELS = Path(__file__).resolve().parents[2] / "models"
+PACKAGE = Path(__file__).resolve().parents[1]
+"""The ``bridge`` package's folder."""
+
+
+def shipped_models(package: Path = PACKAGE) -> Path:
+    """Where the shipped models are: ``bridge/models`` of an installed wheel (setup.py copies
+    the checkout's ``models/`` there), else ``models/`` beside the package (a checkout, an
+    editable install). package: the ``bridge`` package's folder.
+    """
+    installed = package / "models"
+    return installed if installed.is_dir() else package.parent / "models"
+
+
+DEFAULT_MODELS = shipped_models()
 
 
 @dataclass(frozen=True)
