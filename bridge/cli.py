@@ -2,7 +2,9 @@
 
 Each subcommand lives in its own module, which defines ``add_arguments(parser)`` and
 ``run(args) -> int``; modules are imported only when their subcommand runs, so that
-``handbridge serve`` never imports training or plotting code.
+``handbridge serve`` never imports training or plotting code. A subcommand that needs an
+optional extra which is not installed (``train``: torch, ``figures``: matplotlib, ...) exits 2
+with the ``pip install`` line that adds it (``EXTRAS``), whatever its arguments.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "train": ("bridge.train.train", "train a labeling network (needs the 'train' extra)"),
     "export": ("bridge.train.export", "export a checkpoint to ONNX with its model card"),
 }
+EXTRAS: dict[str, str] = {"torch": "train", "onnx": "train", "matplotlib": "plots",
+                          "ezc3d": "c3d", "natnet": "natnet"}
+"""The optional extra (pyproject.toml) of each top-level module it brings."""
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,25 +62,44 @@ def build_parser(argv: list[str]) -> argparse.ArgumentParser:
 def _add_module_arguments(parser: argparse.ArgumentParser, module: str) -> None:
     try:
         importlib.import_module(module).add_arguments(parser)
-    except ImportError as exc:  # e.g. torch missing for `train`
+    except ImportError as exc:  # e.g. torch missing for `train` (main says so)
         parser.set_defaults(_import_error=exc)
+
+
+def missing_extra(exc: ImportError) -> str | None:
+    """What to install for a module an optional extra brings ("needs torch: pip install
+    'handbridge[train]'"), or None when the missing module is not one of EXTRAS.
+    """
+    name = (exc.name or "").split(".")[0]
+    if name not in EXTRAS:
+        return None
+    return f"needs {name}: pip install 'handbridge[{EXTRAS[name]}]'"
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``handbridge`` command."""
     argv = sys.argv[1:] if argv is None else argv
-    args = build_parser(argv).parse_args(argv)
+    parser = build_parser(argv)
+    args, unknown = parser.parse_known_args(argv)
+    error = getattr(args, "_import_error", None)
+    if unknown and error is None:  # only a subcommand that could not load takes anything
+        parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     logging.basicConfig(
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s %(name)s %(levelname)s %(message)s",
     )
-    if getattr(args, "_import_error", None):
-        print(f"handbridge {args.command}: {args._import_error}", file=sys.stderr)
+    if error is not None:
+        print(f"handbridge {args.command}: {missing_extra(error) or error}", file=sys.stderr)
         return 2
     try:
         return int(importlib.import_module(args._module).run(args) or 0)
     except HandbridgeError as exc:  # a clear message, not a traceback, for expected errors
         print(f"handbridge {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except ImportError as exc:  # an optional extra a subcommand imports as it runs
+        if (hint := missing_extra(exc)) is None:
+            raise
+        print(f"handbridge {args.command}: {hint}", file=sys.stderr)
         return 2
 
 

@@ -141,6 +141,8 @@ def plots(res: dict, out: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Entry of ``handbridge figures``."""
+    import matplotlib  # noqa: F401  (the plots come last: fail before the evaluations)
+
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     args.out.mkdir(parents=True, exist_ok=True)
     if args.replot:
