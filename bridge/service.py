@@ -642,6 +642,23 @@ def build_service(settings: BridgeSettings, conf: zenoh.Config) -> BridgeService
                          side_fn=labeler.sides_of)
 
 
+
+def _endpoints_text(args: argparse.Namespace) -> str:
+    """The session's flags in words, for an error: "listen tcp/..., connect tcp/..." or the
+    default (a ``--config`` file named when given).
+    """
+    parts = [f"{what} {', '.join(eps)}" for what, eps in
+             (("listen", getattr(args, "listen", None) or []),
+              ("connect", getattr(args, "connect", None) or [])) if eps]
+    if getattr(args, "config", None):
+        parts.append(f"config {args.config}")
+    if getattr(args, "mode", None):
+        parts.append(f"mode {args.mode}")
+    from .zenoh_config import DEFAULT_ENDPOINT
+
+    return "; ".join(parts) or f"listen {DEFAULT_ENDPOINT} (the default)"
+
+
 def run(args: argparse.Namespace) -> int:
     """``handbridge serve``: run until SIGINT/SIGTERM (or --seconds), then close cleanly."""
     from .zenoh_config import zenoh_config
@@ -668,7 +685,7 @@ def run(args: argparse.Namespace) -> int:
         log.error("%s", exc)
         return 3
     except zenoh.ZError as exc:  # e.g. the endpoint is taken by another bridge
-        log.error("cannot open the Zenoh session (%s): %s", getattr(args, "listen", ""), exc)
+        log.error("cannot open the Zenoh session (%s): %s", _endpoints_text(args), exc)
         return 3
     try:
         stop.wait(timeout=args.seconds) if getattr(args, "seconds", None) else _wait(stop)

@@ -127,3 +127,17 @@ def test_serve_flags_override_the_settings_file(tmp_path):
     plain = settings_from_args(build_parser(["serve"]).parse_args(["serve"]))
     assert plain.cpu_latency_us is None and plain.sides == ("right",)
     assert plain.realtime_priority == 1
+
+
+def test_a_session_that_cannot_open_is_named_by_its_flags():
+    import argparse
+
+    from bridge.service import _endpoints_text
+
+    args = argparse.Namespace(listen=[], connect=["tcp/10.0.0.2:7447"], config=None,
+                              mode="client")
+    assert _endpoints_text(args) == "connect tcp/10.0.0.2:7447; mode client"
+    args = argparse.Namespace(listen=["tcp/0.0.0.0:7447"], connect=[], config="z.json5",
+                              mode=None)
+    assert _endpoints_text(args) == "listen tcp/0.0.0.0:7447; config z.json5"
+    assert _endpoints_text(argparse.Namespace()) == "listen tcp/127.0.0.1:7447 (the default)"

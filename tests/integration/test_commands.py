@@ -74,7 +74,8 @@ def test_a_second_serve_on_a_taken_endpoint_exits_3(free_port, reference_labeler
                        reference_labeler.label):
         proc = subprocess.run(cli("serve", "--listen", endpoint, "--no-ik", "--bridge-id", "b2"),
                               capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 3 and "cannot open" in proc.stderr
+    assert proc.returncode == 3
+    assert f"cannot open the Zenoh session (listen {endpoint})" in proc.stderr
 
 
 def test_serve_rejects_bad_settings_before_loading_anything(tmp_path):
