@@ -44,7 +44,10 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-import tomllib
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: tomli, the package that became tomllib in 3.11
+    import tomli as tomllib
 
 from .cpu_latency import valid_us
 from .errors import ServiceConfigError, TrackerConfigError
