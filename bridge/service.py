@@ -642,11 +642,12 @@ def build_service(settings: BridgeSettings, conf: zenoh.Config) -> BridgeService
                          side_fn=labeler.sides_of)
 
 
-
 def _endpoints_text(args: argparse.Namespace) -> str:
-    """The session's flags in words, for an error: "listen tcp/..., connect tcp/..." or the
-    default (a ``--config`` file named when given).
+    """The session's flags in words, for an error ("connect tcp/10.0.0.2:7447; mode client"),
+    or the default endpoint when none is given.
     """
+    from .zenoh_config import DEFAULT_ENDPOINT
+
     parts = [f"{what} {', '.join(eps)}" for what, eps in
              (("listen", getattr(args, "listen", None) or []),
               ("connect", getattr(args, "connect", None) or [])) if eps]
@@ -654,8 +655,6 @@ def _endpoints_text(args: argparse.Namespace) -> str:
         parts.append(f"config {args.config}")
     if getattr(args, "mode", None):
         parts.append(f"mode {args.mode}")
-    from .zenoh_config import DEFAULT_ENDPOINT
-
     return "; ".join(parts) or f"listen {DEFAULT_ENDPOINT} (the default)"
 
 
