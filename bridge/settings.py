@@ -6,7 +6,7 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "bridge_id": "bridge",          # last chunk of the status and liveliness keys
       "source": "*",                  # marker source id to subscribe to ("*": every source)
       "sides": ["right"],             # hands expected per source: one or two of left/right
-      "models_dir": null,             # the ONNX models and cards; null: the repository's models/
+      "models_dir": null,             # the ONNX models and cards; null: the shipped ones
       "method": "palmp",              # CNN method for relabeling
       "retry_method": "multi",        # CNN method after a labeling fails the IK check
       "calibration": null,            # hand calibration JSON (bridge.ik), null: the default
