@@ -208,7 +208,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seconds", type=float, default=20.0, metavar="N",
                         help="stop after N seconds with a summary (0: until Ctrl-C)")
     parser.add_argument("--rate", type=float, default=120.0, metavar="HZ", help="replay rate")
-    parser.add_argument("--models", metavar="DIR", help="models folder (default: ./models)")
+    parser.add_argument("--models", metavar="DIR",
+                        help="models folder (default: the shipped models)")
     parser.add_argument("--ghosts", type=int, default=0, metavar="G",
                         help="ghost points a frame (the publisher's; default 0)")
     parser.add_argument("--ghost-life", type=int, default=1, metavar="N",

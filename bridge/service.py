@@ -584,8 +584,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hands", type=int, choices=[1, 2], help="hands per source")
     parser.add_argument("--sides", nargs="+", choices=["left", "right"],
                         help="the hands expected (default: right; --hands 2: left right)")
-    parser.add_argument("--models", metavar="DIR", help="models folder (default: ./models)")
-    parser.add_argument("--method", choices=["rpa", "pca", "palmp", "multi"])
+    parser.add_argument("--models", metavar="DIR",
+                        help="models folder (default: the shipped models)")
+    parser.add_argument("--method", choices=["rpa", "pca", "palmp", "multi"],
+                        help="CNN method for relabeling (default: the settings', palmp)")
     parser.add_argument("--calibration", metavar="FILE",
                         help="hand calibration JSON (handbridge calibrate), both hands")
     parser.add_argument("--calibration-left", metavar="FILE", help="the left hand's own")
