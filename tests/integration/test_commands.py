@@ -100,6 +100,8 @@ def test_demo_runs_from_the_shipped_files_and_prints_a_summary(tmp_path):
     right, scored = (int(x) for x in line.split()[2:5:2])
     assert scored > 100 and right / scored > 0.9
     assert png.read_bytes()[:4] == b"\x89PNG" and f"last pose frame  {png}" in out
+    sched = next(ln for ln in out.splitlines() if ln.strip().startswith("scheduling"))
+    assert "SCHED_FIFO 1" in sched or "refused: " in sched or "unsupported: " in sched, out
 
 
 @needs_models
