@@ -333,7 +333,8 @@ class BridgeService:
     def _on_query(self, query: zenoh.Query) -> None:
         payload = encode_status(self.status())
         attachment = json.dumps(self.counters_dict()).encode()
-        query.reply(query.key_expr, payload, attachment=attachment)
+        # this bridge's own key, not the query's: a get on status/* learns who answered
+        query.reply(status_key(self.settings.bridge_id), payload, attachment=attachment)
 
     # -- status -----------------------------------------------------------------------------
     def latency_ms(self, q: float) -> float:

@@ -229,6 +229,8 @@ def test_status_query_reports_counters_and_latency(client, bridge, demo_frames):
     assert extra["malformed_reasons"] == {"garbage": 1} and extra["dropped"] == 0
     assert extra["latency_ms_p99"] > 0 and extra["calibration"] == "auto"
     assert extra["ik_backend"] == "off"  # this bridge runs without IK
+    anyone = list(client.get(status_key("*"), timeout=2.0))  # who answers a wildcard query
+    assert [str(r.ok.key_expr) for r in anyone] == [status_key("t1")]
 
 
 def test_a_slow_bridge_drops_stale_frames_instead_of_queueing(endpoint, reference_labeler,
