@@ -10,7 +10,9 @@ labeler answers from the ground truth (keeping the carried labels it is given, a
 does), and without a plausibility check: what is measured is what tracking itself carries,
 swaps included. Prints the fraction of frames with every point labeled right, CNN (oracle)
 calls per frame and tracker time per frame. Default data: han2018 User 4 capture2 (every third
-sequence), from ``../shared/data`` next to the repository.
+sequence), from ``../shared/data`` next to the repository. The tracker leaves labels that only
+its shape test doubts for the IK check to judge (since 9c85990), so without the check this is
+well below what the bridge gets (84.8 % against 98.3 % before; docs/service.md, Tracking).
 """
 
 from __future__ import annotations
