@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 METHODS = ("palmp", "pca", "rpa")
@@ -64,7 +65,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("dst", type=Path)
     p.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
     args = p.parse_args(argv)
-    for path in quantize_models(args.src, args.dst, tuple(args.methods)):
+    try:
+        written = quantize_models(args.src, args.dst, tuple(args.methods))
+    except ImportError as exc:  # onnxruntime's quantizer imports onnx (the train extra)
+        from ..cli import missing_extra
+
+        if (hint := missing_extra(exc)) is None:
+            raise
+        print(f"bridge.train.quantize: {hint}", file=sys.stderr)
+        return 2
+    for path in written:
         print(path)
     return 0
 
