@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import socket
 import threading
 from collections.abc import Iterator
 from typing import Any
@@ -65,6 +66,19 @@ def _import_natnet() -> Any:
     return natnet
 
 
+def _check_local_address(ip: str) -> None:
+    """Raise SourceError unless ip is an address of this machine (NatNet's sockets bind to it:
+    a wrong --natnet-local otherwise fails as "NatNet server X: No such device").
+    """
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+            probe.bind((ip, 0))
+    except OSError as exc:
+        raise SourceError(f"--natnet-local {ip} is not an address of this machine "
+                          f"({exc.strerror or exc}); give this machine's address on the "
+                          "tracker network") from None
+
+
 class NatNetSource:
     """A self-paced MarkerSource reading a Motive NatNet stream.
 
@@ -95,6 +109,7 @@ class NatNetSource:
         self.dropped = 0
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=max(1, queue_frames))
         self._closed = threading.Event()
+        _check_local_address(local_ip)
         if client is None:
             natnet = _import_natnet()
             client = natnet.NatNetClient(

@@ -112,6 +112,12 @@ def test_real_client_times_out_without_a_server() -> None:
         NatNetSource("127.0.0.1", multicast=False, connect_timeout_s=0.3)
 
 
+def test_a_local_address_not_on_this_machine_is_named() -> None:
+    # 192.0.2.0/24 is TEST-NET-1: never a local address
+    with pytest.raises(SourceError, match="--natnet-local 192.0.2.7 is not an address of this"):
+        NatNetSource("10.0.0.1", local_ip="192.0.2.7", client=FakeClient())
+
+
 def test_missing_package(monkeypatch) -> None:
     monkeypatch.setitem(sys.modules, "natnet", None)
     with pytest.raises(SourceError, match=r"pip install 'handbridge\[natnet\]'"):
