@@ -45,6 +45,11 @@ log = logging.getLogger(__name__)
 
 BACKENDS = ("auto", "compiled", "python")
 """IKConfig.backend: the compiled iteration when built (auto), always, or never."""
+MAX_PLANS = 1024
+"""Visibility patterns a solver keeps the index tables of (then it starts over): about 1 KiB
+each where the kernel iterates, 5 KiB in Python. The demo's replay with occlusion bursts meets
+about 800 a hand in 36,000 frames; before the tie blocks were shared, each took 14 KiB, and a
+10-minute soak's bridge grew by 22 MiB as the tables filled."""
 
 
 def compiled_backend_available() -> bool:
@@ -84,12 +89,16 @@ def _spd_solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class _Plan(NamedTuple):
-    """Per visibility pattern: what the iterations index with."""
+    """Per visibility pattern: what the iterations index with (normal and tie_ata shared by
+    every pattern with the same DIP-PIP ties).
+    """
 
     frame_ids: list[int]
     visible: list[int]
     """The visible markers' indices in the marker set."""
-    mask: np.ndarray
+    mask: np.ndarray | None
+    """The Jacobian's support per visible marker, for the Python iterations (None where the
+    kernel iterates)."""
     k: int
     normal: np.ndarray
     tie_ata: np.ndarray
@@ -208,6 +217,7 @@ class IKSolver:
         self._q_rest = model.configuration(np.eye(3), np.zeros(3), np.zeros(21))
         self._q: np.ndarray | None = None
         self._plans: dict[bytes, _Plan] = {}
+        self._tie_blocks: dict[tuple[tuple[int, int], ...], tuple[np.ndarray, np.ndarray]] = {}
         self._marker_frames = self._frame_ids.tolist()
         self._xr_frames = list(self._xr_ids)
         self._kernel = self._kernel_or_none()
@@ -360,25 +370,35 @@ class IKSolver:
         plan = self._plans.get(key)
         if plan is not None:
             return plan
-        ties = [(i_d, i_p) for i_d, i_p, mid in self._ties if not vis[mid].any()]
+        ties = tuple((i_d, i_p) for i_d, i_p, mid in self._ties if not vis[mid].any())
+        normal, tie_ata = self._tie_blocks.get(ties) or self._tie_block(ties)
+        palm_vis = vis[self._palm_idx]
+        plan = _Plan(
+            frame_ids=self._frame_ids[vis].tolist(), visible=np.flatnonzero(vis).tolist(),
+            mask=self._support[vis][:, None, :] if self._kernel is None else None,
+            k=int(vis.sum()), normal=normal, tie_ata=tie_ata,
+            palm_idx=self._palm_idx[palm_vis], palm_local=self._palm_local[palm_vis],
+            n_palm=int(palm_vis.sum()),
+        )
+        if len(self._plans) >= MAX_PLANS:
+            self._plans.clear()
+        self._plans[key] = plan
+        return plan
+
+    def _tie_block(self, ties: tuple[tuple[int, int], ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The normal matrix's J-independent part and its tie block for these DIP-PIP ties
+        (velocity indices), made once (at most 2^5 sets: read-only, shared by the plans).
+        """
         tie_rows = np.zeros((len(ties), 21))
         for r, (i_d, i_p) in enumerate(ties):
             tie_rows[r, i_d - 6], tie_rows[r, i_p - 6] = 1.0, -DIP_PIP_RATIO
         tie_ata = (tie_rows.T @ tie_rows) * self.config.dip_tie_m_per_rad ** 2
         normal = self._damp.copy()
         normal[6:, 6:] += tie_ata
-        palm_vis = vis[self._palm_idx]
-        k = int(vis.sum())
-        plan = _Plan(
-            frame_ids=self._frame_ids[vis].tolist(), visible=np.flatnonzero(vis).tolist(),
-            mask=self._support[vis][:, None, :],
-            k=k, normal=normal, tie_ata=tie_ata, palm_idx=self._palm_idx[palm_vis],
-            palm_local=self._palm_local[palm_vis], n_palm=int(palm_vis.sum()),
-        )
-        if len(self._plans) > 1024:
-            self._plans.clear()
-        self._plans[key] = plan
-        return plan
+        for a in (normal, tie_ata):
+            a.setflags(write=False)
+        self._tie_blocks[ties] = normal, tie_ata
+        return normal, tie_ata
 
     def _abduction_flexion_prior(self, q: np.ndarray, a: np.ndarray, g: np.ndarray,
                                  w: float) -> None:

@@ -218,3 +218,40 @@ def test_a_joint_stopped_by_its_limit_does_not_keep_the_solve_iterating():
     ref = long.solve(case["markers_mm"], commit=False)
     assert res.ok and res.iterations <= 4
     assert abs(res.residual_mm - ref.residual_mm) < 0.05
+
+
+@pytest.mark.parametrize("backend", ["auto", "python"])
+def test_many_visibility_patterns_cost_little_memory_and_solve_the_same(right_sequence,
+                                                                        backend):
+    """Each pattern's index tables are kept (a soak meets hundreds): they share the tie
+    blocks, so a pattern costs about 1 KiB (kernel) or 5 KiB (Python), not the 14 KiB of
+    separate 27 x 27 and 21 x 21 matrices.
+    """
+    import tracemalloc
+
+    from bridge.ik.solver import IKConfig
+
+    solver = IKSolver(right_sequence.truth, IKConfig(backend=backend))
+    rng = np.random.default_rng(5)
+    x = right_sequence.markers_mm[10]
+    hide = [rng.choice(16, size=rng.integers(1, 5), replace=False) for _ in range(200)]
+    solver.solve(x, warm=False)
+    tracemalloc.start()
+    before = tracemalloc.get_traced_memory()[0]
+    for h in hide:
+        y = x.copy()
+        y[h] = np.nan
+        solver.solve(y, warm=True, commit=False)
+    grown = tracemalloc.get_traced_memory()[0] - before
+    tracemalloc.stop()
+    patterns = len({tuple(sorted(h)) for h in hide})
+    per_pattern = grown / patterns
+    assert per_pattern < (2500 if solver.backend == "compiled" else 7000), per_pattern
+    # the same pose from a fresh solver (whose tables are new) for a pattern seen before
+    y = x.copy()
+    y[hide[7]] = np.nan
+    again = IKSolver(right_sequence.truth, IKConfig(backend=backend))
+    again.solve(x, warm=False)
+    np.testing.assert_allclose(again.solve(y, warm=True, commit=False).joint_angles_rad,
+                               solver.solve(y, warm=True, commit=False).joint_angles_rad,
+                               atol=1e-9)
