@@ -15,6 +15,7 @@ import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import zenoh
@@ -82,6 +83,16 @@ class MonitorSummary:
     """The bridge's publish stamp to this subscriber's receive (pose encode + hop), median."""
     frames_tracking: int
     frames_relabel: int
+    states: dict[str, int]
+
+
+class Mark(NamedTuple):
+    """Where the monitor stood (``PoseMonitor.mark``): a summary since it covers what came
+    after.
+    """
+
+    received: int
+    scored: int
     states: dict[str, int]
 
 
@@ -196,16 +207,25 @@ class PoseMonitor:
                     "wire_out_ms": [w[1] * 1e-6 for w in self.wire_ns],
                     "cnn": list(self.relabel)}
 
-    def summary(self) -> MonitorSummary:
-        """Counts and percentiles so far."""
+    def mark(self) -> Mark:
+        """Where the counts stand now, for ``summary(since=...)`` (a soak's intervals)."""
         with self._lock:
-            e2e = np.array(self.e2e_ns, dtype=float) * 1e-6
-            bridge = np.array(self.bridge_ns, dtype=float) * 1e-6
-            rel = np.array(self.relabel, dtype=bool)
-            wire = np.array(self.wire_ns, dtype=float).reshape(-1, 2) * 1e-6
-            correct = list(self.correct)
-            states = dict(self.states)
-            received = self.received
+            return Mark(len(self.e2e_ns), len(self.correct), dict(self.states))
+
+    def summary(self, since: Mark | None = None) -> MonitorSummary:
+        """Counts and percentiles so far, or of the frames after a ``mark`` (a frame is
+        counted where its pose arrived, scored where its last part did).
+        """
+        start = since or Mark(0, 0, {})
+        with self._lock:
+            e2e = np.array(self.e2e_ns[start.received:], dtype=float) * 1e-6
+            bridge = np.array(self.bridge_ns[start.received:], dtype=float) * 1e-6
+            rel = np.array(self.relabel[start.received:], dtype=bool)
+            wire = np.array(self.wire_ns[start.received:], dtype=float).reshape(-1, 2) * 1e-6
+            correct = self.correct[start.scored:]
+            states = {k: n - start.states.get(k, 0) for k, n in self.states.items()
+                      if n > start.states.get(k, 0)}
+            received = len(e2e)
 
         def pct(a: np.ndarray, q: float) -> float:
             return float(np.percentile(a, q)) if len(a) else float("nan")
