@@ -60,9 +60,11 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import zenoh
 
@@ -113,6 +115,16 @@ def query_counters(session: zenoh.Session, bridge_id: str) -> dict[str, Any]:
     return {}
 
 
+class Watching(NamedTuple):
+    """What a ``run_bench`` watcher sees while the main run's publisher runs."""
+
+    monitor: PoseMonitor
+    bridge_pid: int
+    session: zenoh.Session
+    done: Callable[[], bool]
+    """Whether the publisher has finished (the watcher returns soon after)."""
+
+
 class _Markers:
     """Counts the marker frames that reach this process."""
 
@@ -157,12 +169,17 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
               per_frame: bool = False, resample: bool = False,
               cpu_latency_us: int | None = None,
               settings: Path | None = None,
-              realtime_priority: int = DEFAULT_PRIORITY) -> dict[str, Any]:
+              realtime_priority: int = DEFAULT_PRIORITY,
+              watch: Callable[[Watching], None] | None = None) -> dict[str, Any]:
     """The whole benchmark; returns the JSON report as a dict (resample: the recordings
     interpolated to each run's rate; cpu_latency_us: the bridge's ``--cpu-latency-us``;
     settings: its ``--settings`` file; realtime_priority: the ``--realtime-priority`` of the
     bridge and the publisher, 0: normal; this process keeps its policy, which ``handbridge
     bench`` sets before it opens Zenoh).
+
+    watch: called in this thread while the main run's publisher runs in another, until it
+    returns (``bridge.evaluation.soak`` samples the run with it); it should return once
+    ``done()``.
 
     per_frame: also ``report["per_frame"]``, the main run's pose frames in arrival order:
     ``e2e_ms``, ``bridge_ms``, ``wire_in_ms``, ``wire_out_ms`` and ``cnn`` (some hand not
@@ -193,9 +210,17 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
             progress(f"bench: {hands} hand(s) at {rate:g} Hz for {seconds:g} s"
                      + (" with occlusion bursts" if bursts else ""))
             before = read_cpu_times()
-            sent, publisher_realtime = publish([endpoint, mine], data, rate, seconds, bursts,
-                                               resample=resample,
-                                               realtime_priority=realtime_priority)
+            def main_run() -> tuple[int, str]:
+                return publish([endpoint, mine], data, rate, seconds, bursts,
+                               resample=resample, realtime_priority=realtime_priority)
+
+            if watch is None:  # this thread waits in the publisher's subprocess.run
+                sent, publisher_realtime = main_run()
+            else:
+                with ThreadPoolExecutor(1) as pool:
+                    job = pool.submit(main_run)
+                    watch(Watching(monitor, bridge.pid, session, job.done))
+                    sent, publisher_realtime = job.result()
             time.sleep(0.5)
             stolen = steal_fraction(before, read_cpu_times())
             main = monitor.summary()
@@ -313,19 +338,19 @@ def run(args: argparse.Namespace) -> int:
     except (RuntimeError, subprocess.TimeoutExpired) as exc:
         print(f"handbridge bench: {exc}", file=sys.stderr)
         return 1
-    text = json.dumps(_clean(report), indent=2, default=str)
+    text = json.dumps(json_safe(report), indent=2, default=str)
     print(text)
     if args.json:
         Path(args.json).write_text(text + "\n")
     return 0
 
 
-def _clean(value: Any) -> Any:
+def json_safe(value: Any) -> Any:
     """NaN (nothing measured) as null: strict JSON."""
     if isinstance(value, float) and math.isnan(value):
         return None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_safe(v) for k, v in value.items()}
     if isinstance(value, list):
-        return [_clean(v) for v in value]
+        return [json_safe(v) for v in value]
     return value

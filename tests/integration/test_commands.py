@@ -21,6 +21,7 @@ import zenoh
 from bridge.cpu_latency import read_cpuidle_driver
 from bridge.cpus import cpu_split
 from bridge.demo_data import demo_calibrations
+from bridge.evaluation import soak
 from bridge.evaluation.pipeline_bench import (
     default_data,
     query_counters,
@@ -177,6 +178,29 @@ def test_bench_reports_the_documented_keys(tmp_path):
                                           "publisher_and_subscriber": sorted(split[1])}
         assert os.sched_getaffinity(0) == mine
 
+
+
+@needs_models
+@pytest.mark.slow
+def test_a_short_soak_samples_the_running_bridge(tmp_path):
+    lines = []
+    report = soak.soak(minutes=0.1, interval_s=2.0, rate=120.0, hands=2, realtime_priority=0,
+                       progress=lines.append)
+    samples = report["soak"]["samples"]
+    assert 2 <= len(samples) <= 4, samples  # 6 s in intervals of 2 s (a stub of one is left)
+    assert sum(s["frames_received"] for s in samples) <= report["frames_received"]
+    assert sum(s["frames_received"] for s in samples) >= 0.8 * report["frames_received"]
+    for s in samples:
+        assert s["frames_received"] > 100 and s["bridge_published"] > 100
+        assert s["bridge_malformed"] == 0 and 0 < s["e2e_ms_p50"] <= s["e2e_ms_p99"]
+        if os.path.exists("/proc/self/status"):
+            assert s["bridge_rss_mib"] > 50  # Python, numpy, ONNX Runtime, Pinocchio, Zenoh
+    assert any("poses (bridge in" in ln for ln in lines)
+    assert report["soak"]["interval_s"] == 2.0 and "rss_growth_mib_per_h" in report["soak"]
+    out = tmp_path / "soak.json"
+    assert soak.main(["--minutes", "0.05", "--interval-s", "1", "--rate", "120",
+                      "--realtime-priority", "0", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["soak"]["samples"]  # strict JSON: NaN written as null
 
 
 def test_bench_takes_exactly_the_documented_flags():
