@@ -11,13 +11,15 @@ processes on loopback, the shipped demo recording looped with occlusion bursts a
 shipped calibration, no rate sweep) for M minutes (default 10). Every S seconds (default 30)
 it prints that interval: pose frames received, the bridge's frames in, out and skipped (its
 status counters), frames fully right, e2e p50 / p99 (ms, publisher send to pose received)
-and the bridge's resident memory (RSS, MiB, ``/proc/<pid>/status``: Linux only, else none).
+and the bridge's resident memory (RSS, MiB, ``/proc/<pid>/status``) and CPU time over the
+interval's wall time (user and system, all its threads; 1.0 is one core busy;
+``/proc/<pid>/stat``): Linux only, elsewhere none.
 
 At the end: the RSS growth (MiB per hour, the least-squares line through the samples after
-the first, which holds the warm-up), the range of the intervals' p99 and accuracy, the whole
-run's bench report with the samples under ``soak`` (``--json``), and three panels over time
-(``--out``; needs the 'plots' extra): the RSS, the e2e p50 and p99 with issue 4's 2.5 ms,
-and the share of frames fully right.
+the first, which holds the warm-up), the mean CPU share, the range of the intervals' p99 and
+accuracy, the whole run's bench report with the samples under ``soak`` (``--json``), and three
+panels over time (``--out``; needs the 'plots' extra): the RSS, the e2e p50 and p99 with issue
+4's 2.5 ms, and the share of frames fully right.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import argparse
 import functools
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -63,6 +66,18 @@ def rss_mib(pid: int) -> float | None:
     return None
 
 
+def cpu_seconds(pid: int) -> float | None:
+    """CPU time process pid has used, user and system, in seconds (``/proc/<pid>/stat``);
+    None where it cannot be read.
+    """
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2:].split()  # after "pid (name) ": state is field 3
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def growth_mib_per_h(samples: list[dict[str, Any]]) -> float:
     """RSS slope (MiB per hour) through the samples after the first; NaN with fewer than two
     or without RSS.
@@ -90,42 +105,57 @@ class Sampler:
     def __call__(self, run: Watching) -> None:
         t0 = time.monotonic()
         mark, counters = run.monitor.mark(), self._counters(run)
+        cpu = (t0, cpu_seconds(run.bridge_pid))
         while not run.done():
             start = time.monotonic()
             while time.monotonic() < start + self.interval_s and not run.done():
                 time.sleep(POLL_S)
             if time.monotonic() - start >= self.interval_s / 2:  # no stub of an interval
-                mark, counters = self._sample(run, time.monotonic() - t0, mark, counters)
+                mark, counters, cpu = self._sample(run, t0, mark, counters, cpu)
 
     @staticmethod
     def _counters(run: Watching) -> dict[str, int]:
         got = query_counters(run.session, BRIDGE_ID)
         return {k: int(got.get(k, 0)) for k in BRIDGE_COUNTERS}
 
-    def _sample(self, run: Watching, t_s: float, since: Mark,
-                before: dict[str, int]) -> tuple[Mark, dict[str, int]]:
+    def _sample(self, run: Watching, t0: float, since: Mark, before: dict[str, int],
+                cpu_before: tuple[float, float | None]
+                ) -> tuple[Mark, dict[str, int], tuple[float, float | None]]:
+        """One row: what changed since the last (its mark, counters and (time, CPU s))."""
         mark, counters = run.monitor.mark(), self._counters(run)
+        cpu = (time.monotonic(), cpu_seconds(run.bridge_pid))
         part = run.monitor.summary(since=since)
-        row = {"t_s": round(t_s, 3), "frames_received": part.frames_received,
+        row = {"t_s": round(cpu[0] - t0, 3), "frames_received": part.frames_received,
                **{f"bridge_{k}": counters[k] - before[k] for k in BRIDGE_COUNTERS},
                "frames_scored": part.frames_scored,
                "frame_label_accuracy": part.frame_label_accuracy,
                "e2e_ms_p50": part.e2e_ms_p50, "e2e_ms_p99": part.e2e_ms_p99,
                "bridge_ms_p50_tracking": part.bridge_ms_p50_tracking,
-               "bridge_rss_mib": rss_mib(run.bridge_pid)}
+               "bridge_rss_mib": rss_mib(run.bridge_pid),
+               "bridge_cpu_share": _share(cpu_before, cpu)}
         self.samples.append(row)
         self.progress(_line(row))
-        return mark, counters
+        return mark, counters, cpu
+
+
+def _share(before: tuple[float, float | None], after: tuple[float, float | None]
+           ) -> float | None:
+    """CPU seconds per wall second between two (monotonic s, CPU s) readings."""
+    wall = after[0] - before[0]
+    if before[1] is None or after[1] is None or not wall > 0:
+        return None
+    return (after[1] - before[1]) / wall
 
 
 def _line(row: dict[str, Any]) -> str:
-    rss = row["bridge_rss_mib"]
+    rss, cpu = row["bridge_rss_mib"], row["bridge_cpu_share"]
     return (f"  {row['t_s'] / 60:6.2f} min: {row['frames_received']} poses (bridge in "
             f"{row['bridge_received']}, out {row['bridge_published']}, skipped "
             f"{row['bridge_skipped']}, malformed {row['bridge_malformed']}), right "
             f"{100 * row['frame_label_accuracy']:.2f} %, e2e p50 {row['e2e_ms_p50']:.2f} / "
             f"p99 {row['e2e_ms_p99']:.2f} ms, bridge RSS "
-            + ("?" if rss is None else f"{rss:.1f} MiB"))
+            + ("?" if rss is None else f"{rss:.1f} MiB") + ", CPU "
+            + ("?" if cpu is None else f"{100 * cpu:.0f} % of a core"))
 
 
 def summarize(samples: list[dict[str, Any]]) -> dict[str, Any]:
@@ -133,7 +163,9 @@ def summarize(samples: list[dict[str, Any]]) -> dict[str, Any]:
     p99 = [s["e2e_ms_p99"] for s in samples if s["frames_received"]]
     acc = [s["frame_label_accuracy"] for s in samples if s["frames_scored"]]
     rss = [s["bridge_rss_mib"] for s in samples if s["bridge_rss_mib"] is not None]
+    cpu = [s["bridge_cpu_share"] for s in samples if s.get("bridge_cpu_share") is not None]
     return {"rss_growth_mib_per_h": growth_mib_per_h(samples),
+            "bridge_cpu_share_mean": float(np.mean(cpu)) if cpu else None,
             "rss_first_mib": rss[0] if rss else None, "rss_last_mib": rss[-1] if rss else None,
             "e2e_ms_p99_range": [min(p99), max(p99)] if p99 else None,
             "intervals_p99_within_target": sum(p <= TARGET_MS for p in p99),
@@ -222,7 +254,9 @@ def main(argv: list[str] | None = None) -> int:
           f"({verdict['intervals_p99_within_target']} of {len(verdict['samples'])} within "
           f"{TARGET_MS} ms); bridge RSS {_mib(verdict['rss_first_mib'])} -> "
           f"{_mib(verdict['rss_last_mib'])} MiB, growth "
-          f"{verdict['rss_growth_mib_per_h']:+.1f} MiB/h")
+          f"{verdict['rss_growth_mib_per_h']:+.1f} MiB/h, CPU "
+          + ("?" if verdict["bridge_cpu_share_mean"] is None
+             else f"{100 * verdict['bridge_cpu_share_mean']:.0f} % of a core"))
     return 0
 
 

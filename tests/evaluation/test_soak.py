@@ -23,6 +23,20 @@ def test_rss_is_read_for_a_live_process_and_none_for_a_gone_one():
     assert soak.rss_mib(child.pid) is None  # reaped: no /proc entry
 
 
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="Linux /proc")
+def test_cpu_time_counts_this_process_working_and_is_none_for_a_gone_one():
+    before, t = soak.cpu_seconds(os.getpid()), soak.time.process_time()
+    while soak.time.process_time() - t < 0.3:
+        pass
+    used = soak.cpu_seconds(os.getpid()) - before
+    assert 0.2 <= used <= 1.0, used  # clock ticks of 10 ms
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    assert soak.cpu_seconds(child.pid) is None
+    assert soak._share((0.0, 1.0), (2.0, 2.5)) == 0.75  # 1.5 CPU s in 2 s
+    assert soak._share((0.0, None), (2.0, 2.5)) is None and soak._share((1.0, 1), (1.0, 2)) is None
+
+
 def _samples(rss):
     return [{"t_s": 60.0 * i, "bridge_rss_mib": r} for i, r in enumerate(rss)]
 
@@ -103,7 +117,9 @@ def test_the_verdict_gives_ranges_and_the_intervals_within_target():
              "frame_label_accuracy": acc, "e2e_ms_p99": p99, "bridge_rss_mib": rss}
             for i, (acc, p99, rss) in enumerate([(0.99, 2.4, 200.0), (0.995, 3.1, 201.0),
                                                  (0.992, 2.2, 201.0)])]
+    rows[0]["bridge_cpu_share"], rows[2]["bridge_cpu_share"] = 0.5, 0.7  # rows[1]: not read
     v = soak.summarize(rows)
+    assert v["bridge_cpu_share_mean"] == pytest.approx(0.6)
     assert v["e2e_ms_p99_range"] == [2.2, 3.1] and v["intervals_p99_within_target"] == 2
     assert v["frame_label_accuracy_range"] == [0.99, 0.995]
     assert (v["rss_first_mib"], v["rss_last_mib"]) == (200.0, 201.0)

@@ -195,6 +195,7 @@ def test_a_short_soak_samples_the_running_bridge(tmp_path):
         assert s["bridge_malformed"] == 0 and 0 < s["e2e_ms_p50"] <= s["e2e_ms_p99"]
         if os.path.exists("/proc/self/status"):
             assert s["bridge_rss_mib"] > 50  # Python, numpy, ONNX Runtime, Pinocchio, Zenoh
+            assert 0.01 < s["bridge_cpu_share"] < 2.0  # 120 frames a second, a core or two
     assert any("poses (bridge in" in ln for ln in lines)
     assert report["soak"]["interval_s"] == 2.0 and "rss_growth_mib_per_h" in report["soak"]
     out = tmp_path / "soak.json"
