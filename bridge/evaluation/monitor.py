@@ -212,18 +212,20 @@ class PoseMonitor:
         with self._lock:
             return Mark(len(self.e2e_ns), len(self.correct), dict(self.states))
 
-    def summary(self, since: Mark | None = None) -> MonitorSummary:
-        """Counts and percentiles so far, or of the frames after a ``mark`` (a frame is
+    def summary(self, since: Mark | None = None, until: Mark | None = None) -> MonitorSummary:
+        """Counts and percentiles so far, or of the frames between two ``mark``s (a frame is
         counted where its pose arrived, scored where its last part did).
         """
         start = since or Mark(0, 0, {})
         with self._lock:
-            e2e = np.array(self.e2e_ns[start.received:], dtype=float) * 1e-6
-            bridge = np.array(self.bridge_ns[start.received:], dtype=float) * 1e-6
-            rel = np.array(self.relabel[start.received:], dtype=bool)
-            wire = np.array(self.wire_ns[start.received:], dtype=float).reshape(-1, 2) * 1e-6
-            correct = self.correct[start.scored:]
-            states = {k: n - start.states.get(k, 0) for k, n in self.states.items()
+            end = until or Mark(len(self.e2e_ns), len(self.correct), dict(self.states))
+            got = slice(start.received, end.received)
+            e2e = np.array(self.e2e_ns[got], dtype=float) * 1e-6
+            bridge = np.array(self.bridge_ns[got], dtype=float) * 1e-6
+            rel = np.array(self.relabel[got], dtype=bool)
+            wire = np.array(self.wire_ns[got], dtype=float).reshape(-1, 2) * 1e-6
+            correct = self.correct[start.scored:end.scored]
+            states = {k: n - start.states.get(k, 0) for k, n in end.states.items()
                       if n > start.states.get(k, 0)}
             received = len(e2e)
 

@@ -124,7 +124,7 @@ class Sampler:
         """One row: what changed since the last (its mark, counters and (time, CPU s))."""
         mark, counters = run.monitor.mark(), self._counters(run)
         cpu = (time.monotonic(), cpu_seconds(run.bridge_pid))
-        part = run.monitor.summary(since=since)
+        part = run.monitor.summary(since=since, until=mark)
         row = {"t_s": round(cpu[0] - t0, 3), "frames_received": part.frames_received,
                **{f"bridge_{k}": counters[k] - before[k] for k in BRIDGE_COUNTERS},
                "frames_scored": part.frames_scored,

@@ -47,3 +47,7 @@ def test_a_summary_since_a_mark_counts_only_the_frames_after_it():
     # frame n was sent n + 1 ms before its pose came: 4 and 5 ms after the mark, 1-5 ms in all
     assert 4.5 <= part.e2e_ms_p50 < 5.5 and 3.0 <= whole.e2e_ms_p50 < 4.0
     assert monitor.summary(since=monitor.mark()).frames_received == 0
+    later = monitor.mark()
+    monitor._on_poses(_pose(5))  # after the mark that ends the stretch: not in it
+    between = monitor.summary(since=mark, until=later)
+    assert between.frames_received == 2 and between.states == {"tracked": 2}

@@ -59,19 +59,17 @@ def _summary(received):
 
 
 class _Monitor:
-    """Counts 10 more frames each time it is marked; summaries say how many since a mark."""
+    """Counts 10 more frames each time it is marked; summaries say how many between marks."""
 
     def __init__(self) -> None:
         self.n = 0
-        self.since = []
 
     def mark(self):
         self.n += 10
         return Mark(self.n, self.n, {})
 
-    def summary(self, since=None):
-        self.since.append(since)
-        return _summary(self.n - since.received)
+    def summary(self, since=None, until=None):
+        return _summary(until.received - since.received)
 
 
 class _Clock:
