@@ -241,23 +241,26 @@ def main(argv: list[str] | None = None) -> int:
     request_realtime(args.realtime_priority)  # before this process opens Zenoh
     report = soak(args.minutes, args.interval_s, args.rate, args.hands, args.realtime_priority,
                   progress=functools.partial(print, flush=True))  # a log file sees each line
-    verdict = report["soak"]
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(json_safe(report), default=str) + "\n")
     if args.out:
         draw(report, args.out)
-    print(f"soak: {report['frames_sent']} frames sent, {report['dropped']} dropped, "
-          f"{100 * report['frame_label_accuracy']:.2f} % right, e2e p50 "
-          f"{report['e2e_ms_p50']:.2f} / p99 {report['e2e_ms_p99']:.2f} ms over the run; "
-          f"interval p99 {_range(verdict['e2e_ms_p99_range'], '{:.2f}')} ms "
-          f"({verdict['intervals_p99_within_target']} of {len(verdict['samples'])} within "
-          f"{TARGET_MS} ms); bridge RSS {_mib(verdict['rss_first_mib'])} -> "
-          f"{_mib(verdict['rss_last_mib'])} MiB, growth "
-          f"{verdict['rss_growth_mib_per_h']:+.1f} MiB/h, CPU "
-          + ("?" if verdict["bridge_cpu_share_mean"] is None
-             else f"{100 * verdict['bridge_cpu_share_mean']:.0f} % of a core"))
+    print(_verdict_line(report))
     return 0
+
+
+def _verdict_line(report: dict[str, Any]) -> str:
+    v = report["soak"]
+    growth, cpu = v["rss_growth_mib_per_h"], v["bridge_cpu_share_mean"]
+    return (f"soak: {report['frames_sent']} frames sent, {report['dropped']} dropped, "
+            f"{100 * report['frame_label_accuracy']:.2f} % right, e2e p50 "
+            f"{report['e2e_ms_p50']:.2f} / p99 {report['e2e_ms_p99']:.2f} ms over the run; "
+            f"interval p99 {_range(v['e2e_ms_p99_range'], '{:.2f}')} ms "
+            f"({v['intervals_p99_within_target']} of {len(v['samples'])} within {TARGET_MS} "
+            f"ms); bridge RSS {_mib(v['rss_first_mib'])} -> {_mib(v['rss_last_mib'])} MiB, "
+            "growth " + ("n/a (too few samples)" if math.isnan(growth) else f"{growth:+.1f} MiB/h")
+            + ", CPU " + ("?" if cpu is None else f"{100 * cpu:.0f} % of a core"))
 
 
 def _range(pair: list[float] | None, fmt: str) -> str:

@@ -135,3 +135,16 @@ def test_a_soak_report_becomes_a_png(tmp_path):
     out = tmp_path / "sub" / "soak.png"
     soak.draw(report, out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+
+
+def test_the_verdict_line_says_when_there_are_too_few_samples_for_a_growth():
+    report = {"frames_sent": 2880, "dropped": 0, "frame_label_accuracy": 0.9927,
+              "e2e_ms_p50": 1.6, "e2e_ms_p99": 3.3,
+              "soak": {"rss_growth_mib_per_h": math.nan, "bridge_cpu_share_mean": 0.33,
+                       "e2e_ms_p99_range": [3.1, 3.6], "intervals_p99_within_target": 0,
+                       "samples": [{}, {}], "rss_first_mib": 199.7, "rss_last_mib": 199.1}}
+    line = soak._verdict_line(report)
+    assert "growth n/a (too few samples)" in line and "nan" not in line
+    assert "99.27 % right" in line and "33 % of a core" in line and "0 of 2 within 2.5 ms" in line
+    report["soak"].update(rss_growth_mib_per_h=12.9, bridge_cpu_share_mean=None)
+    assert "growth +12.9 MiB/h, CPU ?" in soak._verdict_line(report)
