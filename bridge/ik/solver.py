@@ -48,7 +48,7 @@ BACKENDS = ("auto", "compiled", "python")
 MAX_PLANS = 1024
 """Visibility patterns a solver keeps the index tables of (then it starts over): about 1 KiB
 each where the kernel iterates, 5 KiB in Python. The demo's replay with occlusion bursts meets
-about 800 a hand in 36,000 frames; before the tie blocks were shared, each took 14 KiB, and a
+about 400 a hand in 36,000 frames; before the tie blocks were shared, each took 14 KiB, and a
 10-minute soak's bridge grew by 22 MiB as the tables filled."""
 
 
