@@ -153,9 +153,7 @@ def _line(row: dict[str, Any]) -> str:
             f"{row['bridge_received']}, out {row['bridge_published']}, skipped "
             f"{row['bridge_skipped']}, malformed {row['bridge_malformed']}), right "
             f"{100 * row['frame_label_accuracy']:.2f} %, e2e p50 {row['e2e_ms_p50']:.2f} / "
-            f"p99 {row['e2e_ms_p99']:.2f} ms, bridge RSS "
-            + ("?" if rss is None else f"{rss:.1f} MiB") + ", CPU "
-            + ("?" if cpu is None else f"{100 * cpu:.0f} % of a core"))
+            f"p99 {row['e2e_ms_p99']:.2f} ms, bridge RSS {_mib(rss)} MiB, CPU {_cores(cpu)}")
 
 
 def summarize(samples: list[dict[str, Any]]) -> dict[str, Any]:
@@ -260,7 +258,7 @@ def _verdict_line(report: dict[str, Any]) -> str:
             f"({v['intervals_p99_within_target']} of {len(v['samples'])} within {TARGET_MS} "
             f"ms); bridge RSS {_mib(v['rss_first_mib'])} -> {_mib(v['rss_last_mib'])} MiB, "
             "growth " + ("n/a (too few samples)" if math.isnan(growth) else f"{growth:+.1f} MiB/h")
-            + ", CPU " + ("?" if cpu is None else f"{100 * cpu:.0f} % of a core"))
+            + f", CPU {_cores(cpu)}")
 
 
 def _range(pair: list[float] | None, fmt: str) -> str:
@@ -269,6 +267,10 @@ def _range(pair: list[float] | None, fmt: str) -> str:
 
 def _mib(value: float | None) -> str:
     return "?" if value is None else f"{value:.1f}"
+
+
+def _cores(share: float | None) -> str:
+    return "?" if share is None else f"{100 * share:.0f} % of a core"
 
 
 if __name__ == "__main__":
