@@ -371,7 +371,7 @@ class IKSolver:
         if plan is not None:
             return plan
         ties = tuple((i_d, i_p) for i_d, i_p, mid in self._ties if not vis[mid].any())
-        normal, tie_ata = self._tie_blocks.get(ties) or self._tie_block(ties)
+        normal, tie_ata = self._tie_block(ties)
         palm_vis = vis[self._palm_idx]
         plan = _Plan(
             frame_ids=self._frame_ids[vis].tolist(), visible=np.flatnonzero(vis).tolist(),
@@ -389,6 +389,8 @@ class IKSolver:
         """The normal matrix's J-independent part and its tie block for these DIP-PIP ties
         (velocity indices), made once (at most 2^5 sets: read-only, shared by the plans).
         """
+        if (known := self._tie_blocks.get(ties)) is not None:
+            return known
         tie_rows = np.zeros((len(ties), 21))
         for r, (i_d, i_p) in enumerate(ties):
             tie_rows[r, i_d - 6], tie_rows[r, i_p - 6] = 1.0, -DIP_PIP_RATIO
