@@ -466,7 +466,7 @@ class BridgeService:
         try:
             pub = self._publisher(raw.source_id)
             t_pub = time.time_ns()
-            payload = encode_pose_frame(_with_publish_time(frame, t_pub))
+            payload = encode_pose_frame(frame, bridge_publish_ns=t_pub)
             pub.put(payload)
             t_done = time.time_ns()
         finally:  # deferred relabels run after the poses went out (or failed to)
@@ -565,12 +565,6 @@ class BridgeService:
             )
             self._publishers[source] = pub
         return pub
-
-
-def _with_publish_time(frame: Any, t_ns: int) -> Any:
-    from dataclasses import replace
-
-    return replace(frame, bridge_publish_ns=t_ns)
 
 
 # ------------------------------------------------------------------------------- the command

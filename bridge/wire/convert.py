@@ -471,8 +471,10 @@ def _add_hand(frame: pose_pb2.HandPoseFrame, h: HandPoseOut) -> None:
         msg.wrist.orientation_xyzw.extend(h.wrist_orientation_xyzw.tolist())
 
 
-def encode_pose_frame(frame: PoseFrame) -> bytes:
-    """Serialize a PoseFrame to HandPoseFrame bytes (float32 on the wire)."""
+def encode_pose_frame(frame: PoseFrame, bridge_publish_ns: int | None = None) -> bytes:
+    """Serialize a PoseFrame to HandPoseFrame bytes (float32 on the wire); bridge_publish_ns
+    (Unix epoch ns) in place of the frame's own, as the bridge stamps it just before sending.
+    """
     msg = pose_pb2.HandPoseFrame(
         schema_version=SCHEMA_VERSION,
         source_id=frame.source_id,
@@ -480,7 +482,8 @@ def encode_pose_frame(frame: PoseFrame) -> bytes:
         tracker_timestamp_ns=frame.tracker_timestamp_ns,
         sent_timestamp_ns=frame.sent_timestamp_ns,
         bridge_receive_ns=frame.bridge_receive_ns,
-        bridge_publish_ns=frame.bridge_publish_ns,
+        bridge_publish_ns=(frame.bridge_publish_ns if bridge_publish_ns is None
+                           else bridge_publish_ns),
     )
     for h in frame.hands:
         _add_hand(msg, h)

@@ -232,6 +232,13 @@ def test_pose_frame_round_trip() -> None:
     assert back.hands[2].state == "lost" and back.hands[2].openxr_positions_m.shape == (0, 3)
 
 
+def test_the_publish_time_given_to_the_encoder_replaces_the_frames() -> None:
+    frame = PoseFrame("opti", 9, bridge_receive_ns=3, bridge_publish_ns=4, hands=(_hand(),))
+    back = decode_pose_frame(encode_pose_frame(frame, bridge_publish_ns=17))
+    assert (back.bridge_receive_ns, back.bridge_publish_ns) == (3, 17)
+    assert decode_pose_frame(encode_pose_frame(frame)).bridge_publish_ns == 4
+
+
 def test_no_nan_on_the_pose_wire() -> None:
     h = _hand()
     assert np.isnan(h.marker_positions_m).any()
