@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
+import configparser
 import logging
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
+import pytest
 import zenoh
 
 from bridge.service import BridgeService, _CnnShare
@@ -141,3 +148,42 @@ def test_a_session_that_cannot_open_is_named_by_its_flags():
                               mode=None)
     assert _endpoints_text(args) == "listen tcp/0.0.0.0:7447; config z.json5"
     assert _endpoints_text(argparse.Namespace()) == "listen tcp/127.0.0.1:7447 (the default)"
+
+
+UNIT = Path(__file__).resolve().parents[1] / "docs" / "deploy" / "handbridge.service"
+
+
+def _unit_service_section() -> dict[str, str]:
+    parser = configparser.ConfigParser(interpolation=None, strict=True)
+    parser.optionxform = str  # systemd's keys are case-sensitive
+    parser.read_string(UNIT.read_text())
+    return dict(parser["Service"])
+
+
+def test_the_shipped_systemd_unit_serves_with_flags_serve_accepts_and_real_time_rights():
+    from bridge.cli import build_parser
+    from bridge.service import settings_from_args
+
+    service = _unit_service_section()
+    argv = shlex.split(service["ExecStart"])
+    assert Path(argv[0]).name == "handbridge" and argv[1] == "serve"
+    args = build_parser(argv[1:]).parse_args(argv[1:])  # exits 2 on a flag serve lacks
+    settings = settings_from_args(args)
+    assert settings.sides == ("left", "right") and settings.realtime_priority >= 1
+    assert service["User"] != "root"
+    assert "CAP_SYS_NICE" in service["AmbientCapabilities"].split()  # SCHED_FIFO (realtime)
+    assert service["KillSignal"] == "SIGTERM"  # the clean shutdown
+    assert set(service["RestartPreventExitStatus"].split()) == {"2", "3"}  # serve's exit codes
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="no systemd-analyze")
+def test_systemd_accepts_the_shipped_unit(tmp_path):
+    handbridge = Path(sys.executable).with_name("handbridge")
+    if not handbridge.exists():
+        pytest.skip("no handbridge command beside this Python")
+    unit = tmp_path / "handbridge.service"  # the ExecStart path must exist to verify
+    unit.write_text(UNIT.read_text().replace("/opt/handbridge/.venv/bin/handbridge",
+                                             str(handbridge)))
+    done = subprocess.run(["systemd-analyze", "verify", str(unit)], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0 and not done.stderr.strip(), done.stderr  # it warns, rc 0
