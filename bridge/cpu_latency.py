@@ -7,9 +7,12 @@ Of Service Interface"); 0 us leaves only polling: an idle core spins, the wake-u
 nothing, and the core draws its full power while idle (a VM's vCPU stays busy on its host).
 Closing the device, or the process ending, withdraws the request.
 
-``handbridge serve --cpu-latency-us N`` holds one (setting ``cpu_latency_us``). Writing needs
-root or access to the device (``chmod``/a udev rule); where it cannot be held (another OS, no
-permission) the bridge says why in its log and in its status and runs without it.
+``handbridge serve`` holds one of 0 us by default while frames flow: from a frame after
+``IDLE_RELEASE_S`` without any until that long without one again, so that an idle bridge
+leaves the cores to sleep (setting ``cpu_latency_us``, flag ``--cpu-latency-us N``, ``off``:
+none). Writing needs root or access to the device (``chmod``/a udev rule); where it cannot be
+held (another OS, no permission) the bridge says why in its log and in its status, runs
+without it and does not ask again.
 
 Only a cpuidle driver acts on the request: without one (``/sys/devices/system/cpu/cpuidle/
 current_driver`` reads "none", as in the EPYC VM of 2026-12-18) an idle core halts whatever
@@ -21,6 +24,7 @@ vCPUs polling, so the host does not hand their cores to another guest in between
 
 from __future__ import annotations
 
+import argparse
 import logging
 import os
 import struct
@@ -29,6 +33,10 @@ from dataclasses import dataclass
 log = logging.getLogger(__name__)
 DEVICE = "/dev/cpu_dma_latency"
 CPUIDLE_DRIVER = "/sys/devices/system/cpu/cpuidle/current_driver"
+IDLE_RELEASE_S = 1.0
+"""The bridge withdraws its request after this long without a frame (s)."""
+OFF = "off"
+"""``--cpu-latency-us off``: no request."""
 
 
 def read_cpuidle_driver(path: str = CPUIDLE_DRIVER) -> str | None:
@@ -45,13 +53,28 @@ def valid_us(value: object) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and 0 <= value < 2**31
 
 
+def latency_arg(text: str) -> int | str:
+    """The ``--cpu-latency-us`` value: microseconds (an integer >= 0) or ``off``."""
+    if text == OFF:
+        return OFF
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not valid_us(value):
+        raise argparse.ArgumentTypeError(f"expected microseconds (an integer >= 0) or "
+                                         f"{OFF!r}, got {text!r}")
+    return value
+
+
 @dataclass
 class CpuLatencyRequest:
     """A request for idle-state exit latencies of at most max_us microseconds on every core.
 
     ``hold()`` opens the device and writes the value; ``release()`` closes it (idempotent).
-    ``state`` says what happened: "held N us", "held N us (no effect: no cpuidle driver)",
-    "refused: <why>" or "released". cpuidle_driver: the sysfs file naming the driver.
+    ``state`` says what happened: "not held" (not yet), "held N us", "held N us (no effect: no
+    cpuidle driver)", "refused: <why>" or "released". cpuidle_driver: the sysfs file naming the
+    driver.
     """
 
     max_us: int
@@ -69,6 +92,11 @@ class CpuLatencyRequest:
     def held(self) -> bool:
         """Whether the request is in force (the device open with the value written)."""
         return self._fd is not None
+
+    @property
+    def refused(self) -> bool:
+        """Whether the last ``hold()`` was refused (asking again would be refused again)."""
+        return self.state.startswith("refused")
 
     def hold(self) -> bool:
         """Open the device and write the request (a native 32-bit int); whether it holds."""

@@ -20,8 +20,10 @@ One frame is in work at a time, in arrival order: ordering, the Pipeline and pub
 the relabels the frame deferred (``TrackerConfig.defer_confirmation``, off by default, and
 ``agreement_hold_s``: ``Pipeline.confirm``; outside the frame's latency figures), before the
 next frame.
-With ``cpu_latency_us`` set the bridge holds a CPU latency request while it runs
-(``bridge.cpu_latency``: idle cores wake faster; its state is the ``cpu_latency`` counter).
+While frames flow the bridge holds a CPU latency request of ``cpu_latency_us`` (0 by default:
+idle cores poll instead of sleeping, so a frame never waits for one to wake), from the first
+frame until ``cpu_latency.IDLE_RELEASE_S`` without one (``bridge.cpu_latency``; null: none;
+refused: not asked again; its state is the ``cpu_latency`` counter).
 ``handbridge serve`` runs its threads under ``SCHED_FIFO`` at ``realtime_priority`` (1 by
 default; ``bridge.realtime``: a woken thread preempts normal ones at once; refused without the
 privilege, then at normal priority; its state is the ``realtime`` counter). A service built in
@@ -48,7 +50,7 @@ import numpy as np
 import zenoh
 
 from . import __version__
-from .cpu_latency import CpuLatencyRequest
+from .cpu_latency import IDLE_RELEASE_S, OFF, CpuLatencyRequest, latency_arg
 from .errors import HandbridgeError, MalformedFrame, ServiceConfigError
 from .keys import alive_key, last_chunk, markers_key, poses_key, status_key
 from .labeling.compiled import backend as view_backend
@@ -198,6 +200,7 @@ class BridgeService:
         self._cond = threading.Condition()  # the queue, _busy and _idle_since_ns
         self._busy = False  # a frame is in work (in the worker or in Zenoh's callback)
         self._idle_since_ns = 0
+        self._last_frame_ns = 0  # when the last well-formed frame arrived (cpu_latency)
         self._stop = threading.Event()
         self._order: dict[str, _SourceOrder] = {}
         self._publishers: dict[str, Any] = {}
@@ -225,8 +228,6 @@ class BridgeService:
         s = self.settings
         self._session = zenoh.open(self.zenoh_config)
         try:
-            if self.cpu_latency is not None:
-                self.cpu_latency.hold()  # refused: logged, in the status, served without
             others = self._live_bridges()
             if s.bridge_id in others:
                 raise BridgeConflict(
@@ -307,6 +308,9 @@ class BridgeService:
             self._warn.warning("malformed", "malformed frame on %s: %s", sample.key_expr, exc)
             return
         with self._cond:
+            self._last_frame_ns = t
+            if (req := self.cpu_latency) is not None and not req.held and not req.refused:
+                req.hold()  # refused: logged, in the status, served without
             inline = self._may_work_inline(raw, t)
             if inline:
                 self._busy = True
@@ -420,11 +424,23 @@ class BridgeService:
             with self._cond:
                 if not self._queue or self._busy:
                     self._cond.wait(timeout=0.1)
+                    self._release_cpu_latency_when_idle()
                 if not self._queue or self._busy:
                     continue
                 raw, t_recv = self._queue.popleft()
                 self._busy = True
             self._run(raw, t_recv)
+
+    def _release_cpu_latency_when_idle(self) -> None:
+        """Withdraw the CPU latency request after IDLE_RELEASE_S without a frame (the caller
+        holds _cond), so that an idle bridge lets the cores sleep.
+        """
+        req = self.cpu_latency
+        if (req is not None and req.held and not self._busy
+                and time.time_ns() - self._last_frame_ns > IDLE_RELEASE_S * 1e9):
+            req.release()
+            log.info("no frames for %.1f s: CPU latency request withdrawn until the next",
+                     IDLE_RELEASE_S)
 
     def _run(self, raw: RawMarkerFrame, t_recv: int) -> None:
         """Handle one frame (the caller set _busy); then hand the queue to the worker."""
@@ -588,10 +604,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--calibration-left", metavar="FILE", help="the left hand's own")
     parser.add_argument("--calibration-right", metavar="FILE", help="the right hand's own")
     parser.add_argument("--no-ik", action="store_true", help="publish labeled markers only")
-    parser.add_argument("--cpu-latency-us", type=int, metavar="US",
-                        help="hold a CPU latency request (Linux PM QoS) while serving: idle "
-                        "cores wake within US microseconds (0: they poll; needs root or "
-                        "access to /dev/cpu_dma_latency)")
+    parser.add_argument("--cpu-latency-us", type=latency_arg, metavar="US|off",
+                        help="hold a CPU latency request (Linux PM QoS) while frames flow: "
+                        "idle cores wake within US microseconds (default 0: they poll; off: "
+                        "none; needs root or access to /dev/cpu_dma_latency)")
     add_realtime_argument(parser, default=None)  # None: the settings file's (default 1)
     parser.add_argument("--seconds", type=float, help="stop after this long (tests, demos)")
     add_zenoh_arguments(parser)
@@ -615,6 +631,8 @@ def settings_from_args(args: argparse.Namespace) -> BridgeSettings:
         "realtime_priority": getattr(args, "realtime_priority", None),
     }
     data.update({k: v for k, v in flags.items() if v is not None})
+    if flags["cpu_latency_us"] == OFF:
+        data["cpu_latency_us"] = None
     sides = getattr(args, "sides", None)
     hands = getattr(args, "hands", None)
     if sides:

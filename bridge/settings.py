@@ -24,8 +24,9 @@ A JSON or TOML file (by suffix) with these top-level keys, every one optional::
       "restart_gap_s": 0.5,           # silence after which any frame number starts afresh
       "latency_window": 2000,         # frames in the latency percentiles
       "log_interval_s": 5.0,          # at most one warning per kind in this time
-      "cpu_latency_us": null,         # hold a CPU latency request of this many us while
-                                      #   serving (bridge.cpu_latency; 0: idle cores poll)
+      "cpu_latency_us": 0,            # hold a CPU latency request of this many us while
+                                      #   frames flow (bridge.cpu_latency; 0: idle cores
+                                      #   poll; null: none)
       "realtime_priority": 1,         # SCHED_FIFO priority of handbridge serve's threads
                                       #   (bridge.realtime; 0: normal; refused: normal)
       "tracker": {...},               # bridge.tracking.TrackerConfig fields
@@ -83,7 +84,7 @@ class BridgeSettings:
     restart_gap_s: float = 0.5
     latency_window: int = 2000
     log_interval_s: float = 5.0
-    cpu_latency_us: int | None = None
+    cpu_latency_us: int | None = 0
     realtime_priority: int = DEFAULT_PRIORITY
     tracker: TrackerConfig = field(default_factory=TrackerConfig)
     split: SplitConfig = field(default_factory=SplitConfig)

@@ -64,3 +64,14 @@ def test_a_kernel_without_cpuidle_driver_holds_the_request_without_effect(tmp_pa
         assert req.held
         assert req.state == ("held 0 us (no effect: no cpuidle driver)" if note else "held 0 us")
         assert ("idle cores halt regardless" in caplog.text) == note
+
+
+def test_the_flag_takes_microseconds_or_off():
+    import argparse
+
+    from bridge.cpu_latency import OFF, latency_arg
+
+    assert latency_arg("0") == 0 and latency_arg("50") == 50 and latency_arg("off") == OFF
+    for bad in ("-1", "2.5", "none", ""):
+        with pytest.raises(argparse.ArgumentTypeError, match="microseconds"):
+            latency_arg(bad)

@@ -72,12 +72,26 @@ def test_a_high_cnn_share_is_put_down_to_ghosts_or_to_the_calibration(caplog):
     assert "calibrate" in calibration and "ghosts" not in calibration
 
 
-def test_the_cpu_latency_request_is_held_while_the_service_runs(tmp_path, monkeypatch):
+class _Sample:
+    """What BridgeService._on_sample reads of a zenoh.Sample."""
+
+    def __init__(self, payload: bytes) -> None:
+        self.payload, self.key_expr, self._bytes = self, "handtrack/v1/markers/s", payload
+
+    def to_bytes(self) -> bytes:
+        return self._bytes
+
+
+def test_the_cpu_latency_request_is_held_while_frames_flow(tmp_path, monkeypatch):
     import functools
     import struct
+    import time
+
+    import numpy as np
 
     from bridge import service as service_module
     from bridge.cpu_latency import CpuLatencyRequest
+    from bridge.wire.convert import encode_marker_frame
     from bridge.zenoh_config import free_tcp_port, loopback_config
 
     device = tmp_path / "cpu_dma_latency"
@@ -87,14 +101,51 @@ def test_the_cpu_latency_request_is_held_while_the_service_runs(tmp_path, monkey
     monkeypatch.setattr(service_module, "CpuLatencyRequest",
                         functools.partial(CpuLatencyRequest, device=str(device),
                                           cpuidle_driver=str(driver)))
-    assert BridgeService(BridgeSettings(), zenoh.Config(), print,
+    monkeypatch.setattr(service_module, "IDLE_RELEASE_S", 0.3)
+    assert BridgeService(BridgeSettings(cpu_latency_us=None), zenoh.Config(), print,
                          warm_up=False).counters_dict()["cpu_latency"] == "off"
     conf = loopback_config(listen=[f"tcp/127.0.0.1:{free_tcp_port()}"])
-    service = BridgeService(BridgeSettings(cpu_latency_us=0), conf, print, warm_up=False)
+    service = BridgeService(BridgeSettings(), conf, print, warm_up=False)  # the default: 0 us
+
+    def state() -> str:
+        return service.counters_dict()["cpu_latency"]
+
+    def frame(n: int) -> _Sample:  # no points: a frame that needs no labeler
+        return _Sample(encode_marker_frame(np.zeros((0, 3)), "s", n, n * 4_000_000))
+
     with service:
-        assert service.counters_dict()["cpu_latency"] == "held 0 us"
-        assert struct.unpack("=i", device.read_bytes()) == (0,)
-    assert service.counters_dict()["cpu_latency"] == "released"
+        service._on_sample(_Sample(b"garbage"))
+        assert state() == "not held"  # a malformed payload is no stream
+        service._on_sample(frame(1))
+        assert state() == "held 0 us" and struct.unpack("=i", device.read_bytes()) == (0,)
+        deadline = time.monotonic() + 5.0
+        while state() != "released" and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert state() == "released"  # 0.3 s without a frame
+        service._on_sample(frame(2))
+        assert state() == "held 0 us"
+    assert state() == "released"
+    assert service.counters.received == 3 and service.counters.malformed == 1
+
+
+def test_a_refused_cpu_latency_request_is_not_asked_again(tmp_path, monkeypatch):
+    import functools
+
+    import numpy as np
+
+    from bridge import service as service_module
+    from bridge.cpu_latency import CpuLatencyRequest
+    from bridge.wire.convert import encode_marker_frame
+
+    opened = []
+    monkeypatch.setattr(service_module, "CpuLatencyRequest",
+                        functools.partial(CpuLatencyRequest, device=str(tmp_path / "none")))
+    service = BridgeService(BridgeSettings(), zenoh.Config(), print, warm_up=False)
+    real_hold = service.cpu_latency.hold
+    monkeypatch.setattr(service.cpu_latency, "hold", lambda: opened.append(1) or real_hold())
+    for n in (1, 2):  # not started: the frames only queue
+        service._on_sample(_Sample(encode_marker_frame(np.zeros((0, 3)), "s", n, n)))
+    assert len(opened) == 1 and service.counters_dict()["cpu_latency"].startswith("refused")
 
 
 def test_the_status_says_where_the_shape_arithmetic_runs():
@@ -132,7 +183,9 @@ def test_serve_flags_override_the_settings_file(tmp_path):
     argv += ["--realtime-priority", "0"]
     assert settings_from_args(build_parser(argv).parse_args(argv)).realtime_priority == 0
     plain = settings_from_args(build_parser(["serve"]).parse_args(["serve"]))
-    assert plain.cpu_latency_us is None and plain.sides == ("right",)
+    assert plain.cpu_latency_us == 0 and plain.sides == ("right",)
+    off = ["serve", "--settings", str(path), "--cpu-latency-us", "off"]
+    assert settings_from_args(build_parser(off).parse_args(off)).cpu_latency_us is None
     assert plain.realtime_priority == 1
 
 

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from ..cpu_latency import latency_arg
 from ..demo_data import demo_calibrations, demo_sides
 from ..realtime import add_argument as add_realtime_argument
 from ..realtime import request_realtime
@@ -94,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=10.0)
     p.add_argument("--resample", action="store_true",
                    help="the recording interpolated to --rate (handbridge bench --resample)")
-    p.add_argument("--cpu-latency-us", type=int, metavar="US",
+    p.add_argument("--cpu-latency-us", type=latency_arg, metavar="US|off",
                    help="the bridge's CPU latency request (handbridge bench --cpu-latency-us)")
     p.add_argument("--settings", type=Path, metavar="FILE",
                    help="the bridge's settings file (handbridge bench --settings)")

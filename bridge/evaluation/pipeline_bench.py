@@ -13,9 +13,10 @@ frames are dropped (up to 3840 Hz): the last rate without a drop is ``max_rate_h
 (0 when the main run dropped frames already). ``--resample`` (beyond the issue's interface)
 interpolates the recordings to each run's rate (``handbridge publish --resample``): the hands
 move at their recorded speed, as a tracker at that rate would see them; without it a 120 Hz
-recording at 240 Hz is its frames at twice the speed. ``--cpu-latency-us US`` starts the bridge
-with ``--cpu-latency-us US`` (``bridge.cpu_latency``; the request holds for every core, the
-publisher's and this process's too); ``--settings FILE`` starts it with that settings file
+recording at 240 Hz is its frames at twice the speed. ``--cpu-latency-us US|off`` starts the
+bridge with ``--cpu-latency-us US|off`` (``bridge.cpu_latency``; without it, the bridge's
+default: 0 us while frames flow; the request holds for every core, the publisher's and this
+process's too); ``--settings FILE`` starts it with that settings file
 (``handbridge serve --settings``; the bench's hands and calibrations go on top).
 ``--realtime-priority N`` (default 1, 0: normal) is passed to the bridge and the publisher and
 taken by this process before it opens Zenoh (``bridge.realtime``): each process on the path
@@ -68,7 +69,7 @@ from typing import Any, NamedTuple
 
 import zenoh
 
-from ..cpu_latency import read_cpuidle_driver
+from ..cpu_latency import latency_arg, read_cpuidle_driver
 from ..cpu_steal import read_cpu_times, steal_fraction
 from ..cpus import pin_this_thread, start_on_own_core
 from ..demo_data import calibration_flags, demo_calibrations, demo_recordings, demo_sides
@@ -167,12 +168,13 @@ def run_bench(data: list[Path], rate: float, hands: int, seconds: float, bursts:
               sweep: bool = True, progress: Any = print,
               calibrations: dict[str, Path] | None = None,
               per_frame: bool = False, resample: bool = False,
-              cpu_latency_us: int | None = None,
+              cpu_latency_us: int | str | None = None,
               settings: Path | None = None,
               realtime_priority: int = DEFAULT_PRIORITY,
               watch: Callable[[Watching], None] | None = None) -> dict[str, Any]:
     """The whole benchmark; returns the JSON report as a dict (resample: the recordings
-    interpolated to each run's rate; cpu_latency_us: the bridge's ``--cpu-latency-us``;
+    interpolated to each run's rate; cpu_latency_us: the bridge's ``--cpu-latency-us`` (None:
+    its default);
     settings: its ``--settings`` file; realtime_priority: the ``--realtime-priority`` of the
     bridge and the publisher, 0: normal; this process keeps its policy, which ``handbridge
     bench`` sets before it opens Zenoh).
@@ -309,9 +311,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resample", action="store_true",
                         help="interpolate the recordings to --rate (hands at their recorded "
                         "speed) instead of sending their frames at --rate")
-    parser.add_argument("--cpu-latency-us", type=int, metavar="US",
-                        help="the bridge holds a CPU latency request of US microseconds "
-                        "(handbridge serve --cpu-latency-us)")
+    parser.add_argument("--cpu-latency-us", type=latency_arg, metavar="US|off",
+                        help="the bridge's CPU latency request while frames flow: US "
+                        "microseconds, or off (handbridge serve --cpu-latency-us; default: "
+                        "its default, 0)")
     parser.add_argument("--settings", metavar="FILE",
                         help="the bridge's settings file (handbridge serve --settings)")
     add_realtime_argument(parser)
