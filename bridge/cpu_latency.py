@@ -86,6 +86,7 @@ class CpuLatencyRequest:
             raise ValueError(f"cpu latency must be an integer of microseconds >= 0, "
                              f"got {self.max_us!r}")
         self._fd: int | None = None
+        self._held_before = False
         self.state = "not held"
 
     @property
@@ -113,12 +114,14 @@ class CpuLatencyRequest:
             return self._refused(exc)
         self._fd = fd
         self.state = f"held {self.max_us} us"
+        first, self._held_before = not self._held_before, True  # say it once, not per stream
         if self._no_cpuidle_driver():
             self.state += " (no effect: no cpuidle driver)"
-            log.warning("CPU latency request of %d us held, but this kernel has no cpuidle "
-                        "driver (%s): idle cores halt regardless", self.max_us,
-                        self.cpuidle_driver)
-        else:
+            if first:
+                log.warning("CPU latency request of %d us held, but this kernel has no "
+                            "cpuidle driver (%s): idle cores halt regardless", self.max_us,
+                            self.cpuidle_driver)
+        elif first:
             log.info("CPU latency request of %d us held (%s)", self.max_us, self.device)
         return True
 

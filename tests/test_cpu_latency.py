@@ -75,3 +75,17 @@ def test_the_flag_takes_microseconds_or_off():
     for bad in ("-1", "2.5", "none", ""):
         with pytest.raises(argparse.ArgumentTypeError, match="microseconds"):
             latency_arg(bad)
+
+
+def test_holding_again_after_a_release_keeps_the_state_and_logs_once(tmp_path: Path,
+                                                                      caplog) -> None:
+    device = tmp_path / "cpu_dma_latency"
+    device.write_bytes(b"")
+    driver = tmp_path / "current_driver"
+    driver.write_text("none\n")
+    req = CpuLatencyRequest(0, str(device), str(driver))
+    for _ in range(3):  # a stream, a pause, a stream ...
+        assert req.hold() and req.state == "held 0 us (no effect: no cpuidle driver)"
+        req.release()
+        assert req.state == "released" and not req.held
+    assert caplog.text.count("idle cores halt regardless") == 1
