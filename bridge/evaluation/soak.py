@@ -195,11 +195,13 @@ def draw(report: dict[str, Any], out: Path) -> None:
     acc.set(ylabel="%, per interval", xlabel="minutes")
     for ax in (mem, lat, acc):
         ax.legend(fontsize=8, loc="lower right")
-    policy = report.get("bridge_counters", {}).get("realtime")
+    counters = report.get("bridge_counters", {})
+    said = [f"bridge {counters['realtime']}" if counters.get("realtime") else "",
+            f"CPU latency {counters['cpu_latency']}" if counters.get("cpu_latency") else ""]
     fig.suptitle(f"handbridge soak: {report['rate_hz']:g} Hz, {report['hands']} hand(s), "
                  f"{report['seconds'] / 60:g} min, {report['frames_sent']} frames sent, "
-                 f"{report['dropped']} dropped; {report['machine']['cpus']} cores"
-                 + (f"; bridge {policy}" if policy else ""), fontsize=10)
+                 f"{report['dropped']} dropped\n{report['machine']['cpus']} cores"
+                 + "".join(f"; {x}" for x in said if x), fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
