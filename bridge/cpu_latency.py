@@ -57,14 +57,10 @@ def latency_arg(text: str) -> int | str:
     """The ``--cpu-latency-us`` value: microseconds (an integer >= 0) or ``off``."""
     if text == OFF:
         return OFF
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not valid_us(value):
-        raise argparse.ArgumentTypeError(f"expected microseconds (an integer >= 0) or "
-                                         f"{OFF!r}, got {text!r}")
-    return value
+    if text.isascii() and text.isdigit() and valid_us(int(text)):
+        return int(text)
+    raise argparse.ArgumentTypeError(f"expected microseconds (an integer >= 0) or {OFF!r}, "
+                                     f"got {text!r}")
 
 
 @dataclass
