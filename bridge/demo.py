@@ -200,7 +200,8 @@ def _summary_text(s: MonitorSummary, elapsed: float, counters: dict) -> str:
         f"{s.bridge_ms_p50_relabel:.2f} ms, all p99 {s.bridge_ms_p99:.2f} ms",
         f"  hand states      {states}"
         + (f"; CNN calls {counters['relabels']}" if "relabels" in counters else ""),
-        f"  scheduling       {counters.get('realtime', 'unknown')} (the bridge's threads)",
+        f"  scheduling       {counters.get('realtime', 'unknown')} (the bridge's threads); "
+        f"CPU latency request {counters.get('cpu_latency', 'unknown')}",
     ])
 
 

@@ -103,6 +103,8 @@ def test_demo_runs_from_the_shipped_files_and_prints_a_summary(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG" and f"last pose frame  {png}" in out
     sched = next(ln for ln in out.splitlines() if ln.strip().startswith("scheduling"))
     assert "SCHED_FIFO 1" in sched or "refused: " in sched or "unsupported: " in sched, out
+    # the bridge's default CPU latency request, held while the demo's frames flowed
+    assert "CPU latency request held 0 us" in sched or "request refused: " in sched, out
 
 
 @needs_models
