@@ -3,18 +3,27 @@
 from __future__ import annotations
 
 import re
+import subprocess
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SKIP = {".git", ".venv", "node_modules", "target", "build", "runs"}
 LINK = re.compile(r"\]\(([^)\s]+)\)")
 
 
 def _markdown_files() -> list[Path]:
-    return sorted(p for p in ROOT.rglob("*.md")
-                  if not SKIP.intersection(p.relative_to(ROOT).parts))
+    """The Markdown files the repository tracks (not those of virtualenvs or builds), or,
+    outside a git checkout, those outside hidden and build folders.
+    """
+    try:
+        listed = subprocess.run(["git", "ls-files", "*.md"], cwd=ROOT, capture_output=True,
+                                text=True, timeout=30, check=True).stdout.split()
+    except (OSError, subprocess.SubprocessError):
+        return sorted(p for p in ROOT.rglob("*.md")
+                      if not any(part.startswith(".") or part in ("build", "target", "runs")
+                                 for part in p.relative_to(ROOT).parts[:-1]))
+    return sorted(ROOT / name for name in listed)
 
 
 def _anchors(md: Path) -> set[str]:
