@@ -196,12 +196,12 @@ def draw(report: dict[str, Any], out: Path) -> None:
     for ax in (mem, lat, acc):
         ax.legend(fontsize=8, loc="lower right")
     counters = report.get("bridge_counters", {})
-    said = [f"bridge {counters['realtime']}" if counters.get("realtime") else "",
-            f"CPU latency {counters['cpu_latency']}" if counters.get("cpu_latency") else ""]
+    machine = [f"{report['machine']['cpus']} cores"]
+    machine += [f"{what} {counters[key]}" for what, key in
+                (("bridge", "realtime"), ("CPU latency", "cpu_latency")) if counters.get(key)]
     fig.suptitle(f"handbridge soak: {report['rate_hz']:g} Hz, {report['hands']} hand(s), "
                  f"{report['seconds'] / 60:g} min, {report['frames_sent']} frames sent, "
-                 f"{report['dropped']} dropped\n{report['machine']['cpus']} cores"
-                 + "".join(f"; {x}" for x in said if x), fontsize=10)
+                 f"{report['dropped']} dropped\n" + "; ".join(machine), fontsize=10)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
