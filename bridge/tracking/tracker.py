@@ -1,28 +1,28 @@
 """Frame-to-frame marker labels for one hand: carry what is tracked, ask the CNN for the rest.
 
-Every frame, each label seen in the previous frame is predicted forward at constant velocity and
-matched to the new points by a minimum-cost assignment (squared distance, mm^2) within a gate
-(mm), where a label may also stay unmatched at the gate's cost. A short local search then
-swaps pairs of matched labels, or gives a label an unmatched point instead of its own (a ghost
-nearer the prediction than the marker), where the prediction alone is ambiguous and the hand's
-learnt shape (running mean and spread of the distances between markers, mm) says the other
-labeling fits better. Points left unmatched (markers that reappear or are new) are re-acquired
-from the last solved hand model where it puts a free label near them; a new point far from
-every free label's modelled place is left out until it persists (a ghost of one frame costs no
-CNN call); the rest go to the labeler with the carried labels as ``known``; a hand with too
-few carried labels, a long time gap, or a labeling that fails the plausibility check is labeled
-from scratch (and one that jumped is reset by ``SceneTracker`` first), first with the
-configured method and then with the retry method ("multi"); a hand with no tracked labels to
-keep first tries the cheap ``scratch_method`` ("pca", whose view the side test of a new hand
-already ran) and keeps it when it passes the check. A from-scratch labeling identical
-to the rejected tracked one is accepted: two independent labelings agreeing outvote the check;
-so is one that agrees with it on every label but those the shape test doubted. When every
-labeling fails, the partial relabel is tried without the worst of its new labels, then the
+Every frame, each label seen in the previous frame is predicted forward at a damped constant
+velocity (``velocity_gain``) and matched to the new points by a minimum-cost assignment (squared
+distance, mm^2) within a gate (mm), where a label may also stay unmatched at the gate's cost. A
+short local search then swaps pairs of matched labels, or gives a label an unmatched point
+instead of its own (a ghost nearer the prediction than the marker), where the prediction alone
+is ambiguous and the hand's learnt shape (running mean and spread of the distances between
+markers, mm) says the other labeling fits better. Points left unmatched (markers that reappear
+or are new) are re-acquired from the last solved hand model where it puts a free label near
+them; a new point far from every free label's modelled place is left out until it persists (a
+ghost of one frame costs no CNN call); the rest go to the labeler with the carried labels as
+``known``; a hand with too few carried labels, a long time gap, or a labeling that fails the
+plausibility check is labeled from scratch (and one that jumped is reset by ``SceneTracker``
+first), first with the configured method and then with the retry method ("multi"); a hand with
+no tracked labels to keep first tries the cheap ``scratch_method`` ("pca", whose view the side
+test of a new hand already ran) and keeps it when it passes the check. A from-scratch labeling
+identical to the rejected tracked one is accepted: two independent labelings agreeing outvote
+the check; so is one that agrees with it on every label but those the shape test doubted. When
+every labeling fails, the partial relabel is tried without the worst of its new labels, then the
 cheapest labeling without its worst-fitting points; a hand's frame calls the CNN at most
 ``max_cnn_calls`` times. With ``defer_confirmation`` a rejected tracked labeling is returned at
-once and that relabel waits for ``confirm()`` (after the frame is published); so is one
-rejected for the same finger shortly after the CNN outvoted the check (``agreement_hold_s``).
-Positions are millimetres in the tracker's right-handed frame; times nanoseconds.
+once and that relabel waits for ``confirm()`` (after the frame is published); so is one rejected
+for the same finger shortly after the CNN outvoted the check (``agreement_hold_s``). Positions
+are millimetres in the tracker's right-handed frame; times nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -210,6 +210,17 @@ class TrackerConfig:
     relabels from scratch; frames right 99.33 % either way (one hand 99.38 %, 240 Hz
     interpolated 99.46 %), with 2 ghosts a frame 91.25 -> 91.38 %, ghosts lasting up to 60
     frames 84.46 -> 84.71 %; User 4 capture2 98.23 -> 98.24 % (kept in 234 of 268).
+    velocity_gain: the prediction's step, ``p + velocity_gain * v * dt`` with v the label's
+    velocity over the last frame (1: constant velocity). Marker jitter of a millimetre or more
+    a frame is doubled by a full step; on Users 1-3 (596 recordings, true labels,
+    ``python -m bridge.evaluation.prediction_error``) the one-frame error is smallest at 0.7:
+    RMS 10.05 -> 9.29 mm, p99 28.4 -> 26.9 mm, and of the pairs of markers closer than 15 mm
+    the prediction prefers the swap in 12.8 instead of 17.7 per 1000 (User 4 capture2: 6.90
+    -> 6.17 mm, 11.7 -> 4.8 per 1000). In the bridge, 1 -> 0.7 (``frame_cost``, bursts): the
+    demo replay's frames with a CNN call in the frame 0.92 -> 0.75 % with two hands (one
+    hand 1.00 -> 0.92 %), frames right 99.25 % either way (one hand 99.17 -> 99.21 %); User 4
+    capture2 3.47 -> 3.29 % and 98.76 -> 98.77 % (one hand 2.04 -> 1.97 %, 99.58 % either
+    way); interpolated to 240 Hz the same; with 2 ghosts a frame 91.17 -> 91.08 %.
     backend: where the tracker's arithmetic runs (the gated assignment, the distance
     statistics, the swap and unmatched searches, the shape z-scores, the marker table and the
     motion update): "compiled" (``bridge.tracking._shape_kernel``, the same results in C++: a
@@ -242,6 +253,7 @@ class TrackerConfig:
     ghost_persist_mm: float = 20.0
     scratch_method: str | None = "pca"
     agreement_hold_s: float = 0.05
+    velocity_gain: float = 0.7
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -262,6 +274,9 @@ class TrackerConfig:
                      "ghost_model_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if isinstance(self.velocity_gain, bool) or not 0.0 <= self.velocity_gain <= 2.0:
+            raise TrackerConfigError(
+                f"velocity_gain must be a number in [0, 2], got {self.velocity_gain!r}")
         if (isinstance(self.agreement_hold_s, bool)
                 or not 0.0 <= self.agreement_hold_s < float("inf")):
             raise TrackerConfigError(
@@ -465,13 +480,15 @@ class HandTracker:
         return self._last_seen
 
     def predict(self, t_ns: int) -> np.ndarray:
-        """(M, 3) mm: constant-velocity positions of the carried labels at t_ns (NaN others)."""
+        """(M, 3) mm: the carried labels moved on at ``velocity_gain`` times their velocity to
+        t_ns (NaN others).
+        """
         if self._t_ns is None:
             return self._pos.copy()
         dt = (t_ns - self._t_ns) * 1e-9
         if dt <= 0.0:
             return self._pos.copy()
-        return self._pos + self._vel * dt
+        return self._pos + self._vel * (dt * self.config.velocity_gain)
 
     # -- one frame --------------------------------------------------------------------------
     def update(self, points_mm: np.ndarray, t_ns: int) -> TrackResult:
@@ -893,7 +910,8 @@ class HandTracker:
         """
         if self._compiled:
             dt = 0.0 if self._t_ns is None else (t_ns - self._t_ns) * 1e-9
-            m = _shape_kernel.gated_match(self._pos, self._vel, dt, pts, gate2)
+            m = _shape_kernel.gated_match(self._pos, self._vel, dt * self.config.velocity_gain,
+                                          pts, gate2)
             rows, cost = m.rows, m.cost
             if m.unique and gate2 < _BIG:  # a gate beyond _BIG ties the unmatched columns
                 return rows, cost, m.r, m.c

@@ -120,7 +120,8 @@ def test_gated_match_is_scipys_where_it_answers(demo_frames):
         want_r, want_c = linear_sum_assignment(np.hstack([gated, tracker._missing(len(rows),
                                                                                   gate2)]))
         keep = want_c < len(pts)
-        got = kernel.gated_match(t._pos, t._vel, (now - t._t_ns) * 1e-9, pts, gate2)
+        dt = (now - t._t_ns) * 1e-9 * t.config.velocity_gain  # the tracker's damped step
+        got = kernel.gated_match(t._pos, t._vel, dt, pts, gate2)
         np.testing.assert_array_equal(got.rows, rows)
         np.testing.assert_array_equal(got.cost, want_cost)
         if got.unique:

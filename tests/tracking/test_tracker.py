@@ -414,6 +414,7 @@ def test_a_point_left_out_of_the_cnn_is_not_remembered_as_a_ghost(truth_labeler,
     {"gate_mm": 0.0}, {"min_tracked": 0}, {"shape_weight_mm2": -1.0}, {"max_cnn_calls": 0},
     {"max_cnn_calls_behind": 0},
     {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5}, {"drop_worst": 5},
+    {"velocity_gain": -0.1}, {"velocity_gain": 2.5}, {"velocity_gain": True},
 ])
 def test_bad_config_is_rejected_with_the_value(kwargs):
     with pytest.raises(TrackerConfigError, match=re.escape(repr(next(iter(kwargs.values()))))):
@@ -903,3 +904,15 @@ def test_the_row_median_is_numpys(k):
     for _ in range(50):
         x = np.round(rng.normal(size=(k, 3)) * 20, 1)  # ties too
         assert np.array_equal(_median_rows(x), np.median(x, axis=0))
+
+
+def test_the_prediction_takes_velocity_gain_of_the_last_step(truth_labeler, demo_frames):
+    frames = demo_frames["right"]
+    rng = np.random.default_rng(7)
+    full = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(velocity_gain=1.0))
+    damped = HandTracker(truth_labeler.label, "right", 19, TrackerConfig(velocity_gain=0.5))
+    for tracker in (full, damped):
+        run(tracker, truth_labeler, frames[:2], rng)
+    step = frames[1] - frames[0]  # mm a frame
+    np.testing.assert_allclose(full.predict(2 * DT_NS), frames[1] + step, atol=1e-9)
+    np.testing.assert_allclose(damped.predict(2 * DT_NS), frames[1] + 0.5 * step, atol=1e-9)
