@@ -42,6 +42,7 @@ def test_toml(tmp_path):
     ({"bridge_id": "a/b"}, "a/b"),
     ({"ik": "yes"}, "'yes'"),
     ({"tracker": {"gate_mm": -1}}, "-1"),
+    ({"tracker": {"velocity_gain": "fast"}}, "velocity_gain must be a number, got 'fast'"),
     ({"cpu_latency_us": -5}, "cpu_latency_us"),
     ({"cpu_latency_us": 2.5}, "cpu_latency_us"),
     ({"realtime_priority": 100}, "realtime_priority"),

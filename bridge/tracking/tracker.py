@@ -31,7 +31,7 @@ so the tracker knows nothing of ONNX or Pinocchio.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import cache
 from itertools import permutations
 from typing import Any, NamedTuple, Protocol
@@ -257,6 +257,11 @@ class TrackerConfig:
     backend: str = "auto"
 
     def __post_init__(self) -> None:
+        for f in fields(self):  # a settings file's "0.7" or true must not reach the comparisons
+            value = getattr(self, f.name)
+            if isinstance(f.default, float) and (isinstance(value, bool)
+                                                 or not isinstance(value, (int, float))):
+                raise TrackerConfigError(f"{f.name} must be a number, got {value!r}")
         if self.backend not in BACKENDS:
             raise TrackerConfigError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
         if self.backend == "compiled" and _shape_kernel is None:

@@ -415,6 +415,7 @@ def test_a_point_left_out_of_the_cnn_is_not_remembered_as_a_ghost(truth_labeler,
     {"max_cnn_calls_behind": 0},
     {"shape_std_range_mm": (5.0, 2.0)}, {"ghost_recheck_frames": 1.5}, {"drop_worst": 5},
     {"velocity_gain": -0.1}, {"velocity_gain": 2.5}, {"velocity_gain": True},
+    {"velocity_gain": "0.7"}, {"agreement_hold_s": "x"}, {"gate_mm": None},
 ])
 def test_bad_config_is_rejected_with_the_value(kwargs):
     with pytest.raises(TrackerConfigError, match=re.escape(repr(next(iter(kwargs.values()))))):
