@@ -1,6 +1,6 @@
 """How well the tracker's motion model predicts the next frame: the choice of its velocity gain.
 
-``python -m bridge.evaluation.prediction_error DATA/User1 DATA/User2 DATA/User3``
+``python -m bridge.evaluation.prediction_error DATA/User1 DATA/User2 DATA/User3 [--out PNG]``
 
 ``HandTracker`` predicts every carried label one frame ahead as ``p + gain * v * dt``, with v the
 label's velocity over the last frame, and matches the new points to those predictions. For
@@ -112,6 +112,30 @@ def table(stats: Sequence[PredictionStats]) -> str:
     return "\n".join(lines)
 
 
+def draw(stats: Sequence[PredictionStats], out: Path, title: str = "") -> None:
+    """The error and swap panels against the gain, as a PNG at out (the 'plots' extra)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    gains = [s.gain for s in stats]
+    fig, (err, swap) = plt.subplots(1, 2, figsize=(9, 3.6))
+    for values, style, label in (([s.rms_mm for s in stats], "o-", "RMS"),
+                                 ([s.p99_mm for s in stats], "s--", "99th percentile")):
+        err.plot(gains, values, style, label=label)
+    err.set(xlabel="velocity gain", ylabel="one-frame prediction error, mm", ylim=(0, None))
+    err.legend(fontsize=8)
+    swap.plot(gains, [1e3 * s.swap_rate for s in stats], "o-", color="tab:red")
+    swap.set(xlabel="velocity gain", ylim=(0, None),
+             ylabel=f"swap preferred, per 1000 pairs < {CLOSE_MM:g} mm")
+    fig.suptitle(title or "the tracker's one-frame prediction", fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("paths", nargs="+", help="recordings or folders")
@@ -119,7 +143,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--close-mm", type=float, default=CLOSE_MM,
                         help="pairs of markers closer than this count for the swap rate")
     parser.add_argument("--json", metavar="OUT", help="write the results as JSON")
+    parser.add_argument("--out", type=Path, help="draw the panels as a PNG (the 'plots' extra)")
     args = parser.parse_args(argv)
+    if args.out:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            parser.error("--out needs matplotlib: pip install 'handbridge[plots]'")
     paths = find_recordings(args.paths)
     if not paths:
         parser.error(f"no recordings in {args.paths}")
@@ -129,6 +159,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         rows = [asdict(s) | {"swap_rate": s.swap_rate} for s in stats]
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
+    if args.out:
+        names = ", ".join(Path(p).name for p in args.paths)
+        draw(stats, args.out, f"the tracker's one-frame prediction: {len(paths)} recordings "
+                              f"({names})")
     return 0
 
 

@@ -64,3 +64,11 @@ def test_main_prints_the_table_and_writes_json(tmp_path, capsys):
 def test_main_refuses_a_folder_without_recordings(tmp_path):
     with pytest.raises(SystemExit):
         main([str(tmp_path)])
+
+
+def test_main_draws_the_panels(tmp_path):
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "figures" / "pred.png"
+    assert main([str(demo_recordings(("right",))[0]), "--gains", "0.5", "1", "--out",
+                 str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
