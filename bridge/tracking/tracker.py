@@ -1,28 +1,29 @@
 """Frame-to-frame marker labels for one hand: carry what is tracked, ask the CNN for the rest.
 
-Every frame, each label seen in the previous frame is predicted forward at a damped constant
-velocity (``velocity_gain``) and matched to the new points by a minimum-cost assignment (squared
-distance, mm^2) within a gate (mm), where a label may also stay unmatched at the gate's cost. A
-short local search then swaps pairs of matched labels, or gives a label an unmatched point
-instead of its own (a ghost nearer the prediction than the marker), where the prediction alone
-is ambiguous and the hand's learnt shape (running mean and spread of the distances between
-markers, mm) says the other labeling fits better. Points left unmatched (markers that reappear
-or are new) are re-acquired from the last solved hand model where it puts a free label near
-them; a new point far from every free label's modelled place is left out until it persists (a
-ghost of one frame costs no CNN call); the rest go to the labeler with the carried labels as
-``known``; a hand with too few carried labels, a long time gap, or a labeling that fails the
-plausibility check is labeled from scratch (and one that jumped is reset by ``SceneTracker``
-first), first with the configured method and then with the retry method ("multi"); a hand with
-no tracked labels to keep first tries the cheap ``scratch_method`` ("pca", whose view the side
-test of a new hand already ran) and keeps it when it passes the check. A from-scratch labeling
-identical to the rejected tracked one is accepted: two independent labelings agreeing outvote
-the check; so is one that agrees with it on every label but those the shape test doubted. When
-every labeling fails, the partial relabel is tried without the worst of its new labels, then the
-cheapest labeling without its worst-fitting points; a hand's frame calls the CNN at most
-``max_cnn_calls`` times. With ``defer_confirmation`` a rejected tracked labeling is returned at
-once and that relabel waits for ``confirm()`` (after the frame is published); so is one rejected
-for the same finger shortly after the CNN outvoted the check (``agreement_hold_s``). Positions
-are millimetres in the tracker's right-handed frame; times nanoseconds.
+Every frame, each label seen in the previous frame is predicted forward at constant velocity
+(times ``velocity_gain``, 1 by default) and matched to the new points by a minimum-cost
+assignment (squared distance, mm^2) within a gate (mm), where a label may also stay unmatched at
+the gate's cost. A short local search then swaps pairs of matched labels, or gives a label an
+unmatched point instead of its own (a ghost nearer the prediction than the marker), where the
+prediction alone is ambiguous and the hand's learnt shape (running mean and spread of the
+distances between markers, mm) says the other labeling fits better. Points left unmatched
+(markers that reappear or are new) are re-acquired from the last solved hand model where it puts
+a free label near them; a new point far from every free label's modelled place is left out until
+it persists (a ghost of one frame costs no CNN call); the rest go to the labeler with the
+carried labels as ``known``; a hand with too few carried labels, a long time gap, or a labeling
+that fails the plausibility check is labeled from scratch (and one that jumped is reset by
+``SceneTracker`` first), first with the configured method and then with the retry method
+("multi"); a hand with no tracked labels to keep first tries the cheap ``scratch_method``
+("pca", whose view the side test of a new hand already ran) and keeps it when it passes the
+check. A from-scratch labeling identical to the rejected tracked one is accepted: two
+independent labelings agreeing outvote the check; so is one that agrees with it on every label
+but those the shape test doubted. When every labeling fails, the partial relabel is tried
+without the worst of its new labels, then the cheapest labeling without its worst-fitting
+points; a hand's frame calls the CNN at most ``max_cnn_calls`` times. With
+``defer_confirmation`` a rejected tracked labeling is returned at once and that relabel waits
+for ``confirm()`` (after the frame is published); so is one rejected for the same finger shortly
+after the CNN outvoted the check (``agreement_hold_s``). Positions are millimetres in the
+tracker's right-handed frame; times nanoseconds.
 
 The labeler and the plausibility check are passed in (any callables with the signatures below),
 so the tracker knows nothing of ONNX or Pinocchio.
@@ -211,16 +212,17 @@ class TrackerConfig:
     interpolated 99.46 %), with 2 ghosts a frame 91.25 -> 91.38 %, ghosts lasting up to 60
     frames 84.46 -> 84.71 %; User 4 capture2 98.23 -> 98.24 % (kept in 234 of 268).
     velocity_gain: the prediction's step, ``p + velocity_gain * v * dt`` with v the label's
-    velocity over the last frame (1: constant velocity). Marker jitter of a millimetre or more
-    a frame is doubled by a full step; on Users 1-3 (596 recordings, true labels,
-    ``python -m bridge.evaluation.prediction_error``) the one-frame error is smallest at 0.7:
-    RMS 10.05 -> 9.29 mm, p99 28.4 -> 26.9 mm, and of the pairs of markers closer than 15 mm
-    the prediction prefers the swap in 12.8 instead of 17.7 per 1000 (User 4 capture2: 6.90
-    -> 6.17 mm, 11.7 -> 4.8 per 1000). In the bridge, 1 -> 0.7 (``frame_cost``, bursts): the
-    demo replay's frames with a CNN call in the frame 0.92 -> 0.75 % with two hands (one
-    hand 1.00 -> 0.92 %), frames right 99.25 % either way (one hand 99.17 -> 99.21 %); User 4
-    capture2 3.47 -> 3.29 % and 98.76 -> 98.77 % (one hand 2.04 -> 1.97 %, 99.58 % either
-    way); interpolated to 240 Hz the same; with 2 ghosts a frame 91.17 -> 91.08 %.
+    velocity over the last frame (1: constant velocity, the default). Marker jitter of a
+    millimetre or more a frame is doubled by a whole step, and on Users 1-3 (596 recordings,
+    true labels, ``python -m bridge.evaluation.prediction_error``) the one-frame error is
+    smallest at 0.7 (RMS 10.05 -> 9.29 mm; of the pairs of markers closer than 15 mm the
+    prediction prefers the swap 12.8 instead of 17.7 times per 1000), but the bridge's
+    labels are not better for it: ``frame_cost`` over two-hand takes with bursts, 1 -> 0.7,
+    frames wrong: User 1 capture2 398 -> 396, User 2 capture2 13 -> 21, capture3 47 -> 40,
+    capture4 47 -> 40, User 3 capture2 256 -> 290, capture3 51 -> 79 (each user calibrated
+    on its capture1), 812 -> 866 wrong on Users 1-3 in all (0.85, on User 2 capture2 and
+    User 3: in between); User 4 capture2 159 -> 158, the demo 99.25 % either way with 0.92 ->
+    0.75 % of its frames calling the CNN in the frame.
     backend: where the tracker's arithmetic runs (the gated assignment, the distance
     statistics, the swap and unmatched searches, the shape z-scores, the marker table and the
     motion update): "compiled" (``bridge.tracking._shape_kernel``, the same results in C++: a
@@ -253,7 +255,7 @@ class TrackerConfig:
     ghost_persist_mm: float = 20.0
     scratch_method: str | None = "pca"
     agreement_hold_s: float = 0.05
-    velocity_gain: float = 0.7
+    velocity_gain: float = 1.0
     backend: str = "auto"
 
     def __post_init__(self) -> None:

@@ -31,8 +31,8 @@ def test_deferred_relabels_leave_the_frame_and_run_after_it():
     now, later = measure(200, 2, bursts=False), measure(200, 2, bursts=False, defer=True)
     # the fast pinky at frames 193-196: the check rejects the tracked labels, the CNN agrees
     # in frame 193; by default the pinky's next rejections wait for it (agreement_hold_s)
-    assert now["cnn"][193] and not now["cnn"][194:197].any()
-    assert np.flatnonzero(now["confirmed"]).tolist() == [194, 195, 196]
+    assert now["cnn"][193] and not now["cnn"][194:196].any()
+    assert np.flatnonzero(now["confirmed"]).tolist() == [194, 195]
     assert not later["cnn"][193:196].any() and later["confirmed"][193:196].all()
     assert (later["after"][later["confirmed"]] > 0).all()
 
