@@ -281,11 +281,10 @@ class TrackerConfig:
                      "ghost_model_mm"):
             if not getattr(self, name) >= 0:
                 raise TrackerConfigError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if isinstance(self.velocity_gain, bool) or not 0.0 <= self.velocity_gain <= 2.0:
+        if not 0.0 <= self.velocity_gain <= 2.0:  # numbers only, by the loop above
             raise TrackerConfigError(
-                f"velocity_gain must be a number in [0, 2], got {self.velocity_gain!r}")
-        if (isinstance(self.agreement_hold_s, bool)
-                or not 0.0 <= self.agreement_hold_s < float("inf")):
+                f"velocity_gain must be in [0, 2], got {self.velocity_gain!r}")
+        if not 0.0 <= self.agreement_hold_s < float("inf"):
             raise TrackerConfigError(
                 f"agreement_hold_s must be a finite number >= 0, got {self.agreement_hold_s!r}")
         if 0 < self.ghost_model_mm < self.reacquire_gate_mm:
