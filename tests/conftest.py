@@ -14,6 +14,7 @@ import pytest
 
 from bridge.markerset import default_markerset
 from bridge.recordings import load_recording
+from bridge.recordings import write_trc as write_trc_file
 
 
 def require_kernel(built: bool, message: str) -> None:
@@ -132,19 +133,7 @@ def reference_labeler(demo_frames) -> ReferenceLabeler:
     return ReferenceLabeler(demo_frames)
 
 
-def _write_trc(path: Path, x: np.ndarray, names: tuple[str, ...] | list[str]) -> None:
-    lines = ["PathFileType\t4\t(X/Y/Z)\t" + path.name,
-             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
-             "OrigDataStartFrame\tOrigNumFrames",
-             f"120\t120\t{len(x)}\t{len(names)}\tmm\t120\t1\t{len(x)}",
-             "Frame#\tTime\t" + "\t\t\t".join(names),
-             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(len(names))), ""]
-    lines += [f"{f + 1}\t{f / 120:.5f}\t" + "\t".join(f"{v:.3f}" for v in frame.ravel())
-              for f, frame in enumerate(x)]
-    path.write_text("\n".join(lines) + "\n")
-
-
 @pytest.fixture
 def write_trc():
     """A writer of 120 Hz TRC files in mm: (path, frames (F, M, 3) mm, marker names)."""
-    return _write_trc
+    return lambda path, x, names: write_trc_file(path, x, names, 120.0)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import RecordingError
 from .recording import Recording, marker_label, side_from_name
-from .trc import read_trc
+from .trc import read_trc, write_trc
 
 SUFFIXES = (".trc", ".csv", ".c3d")
 
@@ -48,4 +48,5 @@ __all__ = [
     "marker_label",
     "read_trc",
     "side_from_name",
+    "write_trc",
 ]

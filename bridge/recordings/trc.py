@@ -1,4 +1,4 @@
-"""TRC reader (the text format of Motion Analysis / OpenSim, as released with han2018).
+"""TRC reader and writer (the text format of Motion Analysis / OpenSim, as released with han2018).
 
 Layout: a ``PathFileType`` line, a header-name line, a header-value line (DataRate, Units,
 ...), a line ``Frame# Time Name1 (tab tab) Name2 ...``, a line ``X1 Y1 Z1 ...``, then one row per
@@ -8,6 +8,9 @@ Bad input raises RecordingError naming ``file:line``: a missing file, no PathFil
 no marker names, an unknown unit, no positive DataRate, a row with fewer coordinates than
 markers (a truncated file), a cell that is not a number, no frames. ``NumFrames`` is not
 checked (han2018 files often declare more frames than they hold).
+
+``write_trc`` writes the same layout (mm, tab-separated, NaN as empty cells), which
+``read_trc`` reads back.
 """
 
 from __future__ import annotations
@@ -69,3 +72,27 @@ def read_trc(path: str | Path) -> Recording:
     if not (np.isfinite(rate) and rate > 0):
         raise RecordingError(f"{path}: no positive frame rate in the header (DataRate)")
     return Recording(frames=frames, names=names, rate_hz=rate, path=path)
+
+
+def write_trc(path: str | Path, frames_mm: np.ndarray, names: list[str] | tuple[str, ...],
+              rate_hz: float) -> None:
+    """Write frames (F, M, 3) in mm (NaN: a missing marker, an empty cell) as a TRC file with
+    the M marker names, frames numbered from 0 at rate_hz (``Time`` = frame / rate_hz, s).
+    """
+    path = Path(path)
+    x = np.asarray(frames_mm, dtype=np.float64)
+    if x.ndim != 3 or x.shape[1:] != (len(names), 3):
+        raise RecordingError(f"frames must have shape (F, {len(names)}, 3), got {x.shape}")
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise RecordingError(f"frame rate must be positive, got {rate_hz}")
+    n, m = len(x), len(names)
+    lines = [f"PathFileType\t4\t(X/Y/Z)\t{path.name}",
+             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
+             "OrigDataStartFrame\tOrigNumFrames",
+             f"{rate_hz:g}\t{rate_hz:g}\t{n}\t{m}\tmm\t{rate_hz:g}\t1\t{n}",
+             "Frame#\tTime\t" + "\t\t\t".join(names),
+             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(m))]
+    for f, frame in enumerate(x.reshape(n, 3 * m)):
+        cells = ["" if not np.isfinite(v) else f"{v:.4f}" for v in frame.tolist()]
+        lines.append(f"{f}\t{f / rate_hz:.6f}\t" + "\t".join(cells))
+    path.write_text("\n".join(lines) + "\n")

@@ -71,3 +71,26 @@ def test_missing_file_and_unknown_suffix(tmp_path: Path) -> None:
         read_trc(tmp_path / "nope.trc")
     with pytest.raises(RecordingError, match="unknown recording format '.bvh'"):
         load_recording(tmp_path / "x.bvh")
+
+
+def test_written_trc_reads_back_with_its_gaps(tmp_path: Path, han_right: Path) -> None:
+    from bridge.recordings import write_trc
+
+    rec = read_trc(han_right)
+    frames = rec.frames.copy()
+    frames[2, 5] = np.nan  # a hidden marker: empty cells
+    path = tmp_path / "out_right.trc"
+    write_trc(path, frames, rec.names, 240.0)
+    back = read_trc(path)
+    assert back.rate_hz == 240.0 and back.names == rec.names and back.side == "right"
+    np.testing.assert_allclose(back.frames, frames, atol=1e-4)  # NaN where NaN
+    assert "\t\t\t" in path.read_text().splitlines()[7]  # frame 2's empty cells
+
+
+def test_write_trc_refuses_frames_that_do_not_fit_the_names(tmp_path: Path) -> None:
+    from bridge.recordings import write_trc
+
+    with pytest.raises(RecordingError, match=r"shape \(F, 2, 3\)"):
+        write_trc(tmp_path / "x.trc", np.zeros((4, 3, 3)), ["A", "B"], 120.0)
+    with pytest.raises(RecordingError, match="rate must be positive"):
+        write_trc(tmp_path / "x.trc", np.zeros((4, 2, 3)), ["A", "B"], 0.0)
