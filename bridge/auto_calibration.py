@@ -25,6 +25,7 @@ import logging
 import multiprocessing as mp
 import threading
 from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import wait as wait_for_futures
 
 import numpy as np
 
@@ -60,6 +61,7 @@ class AutoCalibration:
         self._collected: list[np.ndarray] = []
         self._pool: ProcessPoolExecutor | None = None
         self._future: Future | None = None
+        self._thread: threading.Thread | None = None
         self._started = False
         self.done = False
         """True once the estimate came back (or failed): nothing more to collect or wait for."""
@@ -72,11 +74,12 @@ class AutoCalibration:
         if len(self._collected) >= self.frames:
             self._started = True
             frames_mm, self._collected = np.stack(self._collected), []
+            self._thread = threading.Thread(target=self._start, args=(frames_mm,), daemon=True,
+                                            name=f"calibrate-{self.side}")
             try:
-                threading.Thread(target=self._start, args=(frames_mm,), daemon=True,
-                                 name=f"calibrate-{self.side}").start()
+                self._thread.start()
             except RuntimeError as exc:  # no thread to start it from
-                self._future = _failed(exc)
+                self._thread, self._future = None, _failed(exc)
 
     def _start(self, frames_mm: np.ndarray) -> None:
         """Start the estimate in a child process (on a thread of its own, which the child and
@@ -90,6 +93,17 @@ class AutoCalibration:
         except Exception as exc:  # no child could start (out of processes or memory)
             future = _failed(exc)
         self._future = future
+
+    def wait(self, timeout_s: float | None = None) -> None:
+        """Block until an estimate in flight has come back, at most timeout_s seconds (None:
+        as long as it takes), so that ``ready`` returns it: for offline labeling, where the
+        frames wait for the calibration instead of going on without it. Returns at once when
+        none is in flight.
+        """
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+        if self._future is not None:
+            wait_for_futures([self._future], timeout_s)
 
     def ready(self):
         """The estimated Calibration, once, when it has come back; else None."""

@@ -229,6 +229,16 @@ class Pipeline:
         )
         return frame, info
 
+    def wait_for_calibrations(self) -> None:
+        """Block until every hand calibration estimated in the background has come back
+        (``bridge.auto_calibration``; the hand takes it over at its next frame): offline
+        labeling, where the result must not depend on how fast the estimate was.
+        """
+        for hands in self._sources.values():
+            for ik in hands.iks.values():
+                if (auto := getattr(ik, "auto", None)) is not None:
+                    auto.wait()
+
     @property
     def deferring(self) -> bool:
         """Whether relabels wait for ``confirm`` (the last frame deferred some)."""

@@ -42,6 +42,18 @@ def test_the_hand_is_calibrated_from_its_first_accepted_frames():
     assert auto.ready() is None
 
 
+def test_wait_blocks_until_the_estimate_is_back():
+    model = HandModel.build(Calibration.default(), side="right")
+    rng = np.random.default_rng(3)
+    frames = observe(model, trajectory(model, rng, 30, keyframe_every=10), rng, noise_mm=0.5)
+    auto = AutoCalibration("right", frames=30)
+    auto.wait()  # nothing in flight: at once
+    for f in frames:
+        auto.add(f)
+    auto.wait()
+    assert auto.ready() is not None and auto.done
+
+
 def test_a_failed_estimate_keeps_the_default(caplog):
     auto = AutoCalibration("left", frames=20)
     for _ in range(20):
