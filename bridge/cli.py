@@ -22,6 +22,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "serve": ("bridge.service", "run the bridge: marker frames in, hand poses out"),
     "publish": ("bridge.publisher", "replay a recording (or NatNet) as unlabeled marker frames"),
     "bench": ("bridge.evaluation.pipeline_bench", "end-to-end benchmark on loopback"),
+    "label": ("bridge.label_recording", "label recordings offline: labeled TRC and poses CSV"),
     "eval": ("bridge.evaluation.labeling_eval", "labeling accuracy and speed on recordings"),
     "eval-ik": ("bridge.evaluation.ik_eval", "inverse-kinematics accuracy and speed"),
     "calibrate": ("bridge.ik.calibration", "a user's hand calibration from labeled recordings"),
