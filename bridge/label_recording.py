@@ -9,8 +9,8 @@
 Input (TRC, Motive CSV or C3D; mm, cm or m, read as mm):
 
 - **a capture**: one recording of the capture volume whose columns are not the han19 marker
-  set (e.g. Motive's ``Unlabeled 1001``, ...): every finite point of a frame is one unlabeled
-  point, whatever the file calls it. No truth.
+  set (e.g. Motive's ``Unlabeled 1001``, ..., which are read here): every finite point of a
+  frame is one unlabeled point, whatever the file calls it. No truth.
 - **labeled hands**: one or two recordings of han19 hands (one per hand, the side in the file
   name, as ``handbridge publish`` replays them). The points of each frame are shuffled and
   their labels hidden from the bridge; they are kept as the truth, and the summary scores the
@@ -101,7 +101,7 @@ def open_input(paths: list[str | Path], sides: tuple[str, ...] | None = None,
     ms = markerset or default_markerset()
     if not 1 <= len(paths) <= 2:
         raise HandbridgeError(f"label takes one or two recordings, got {len(paths)}")
-    recordings = [load_recording(p) for p in paths]
+    recordings = [load_recording(p, unlabeled=True) for p in paths]
     labeled = [all(n in r.labels for n in ms.names) for r in recordings]
     if all(labeled):
         if not (sides and len(sides) == len(recordings)):

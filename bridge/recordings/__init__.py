@@ -11,8 +11,10 @@ from .trc import read_trc, write_trc
 SUFFIXES = (".trc", ".csv", ".c3d")
 
 
-def load_recording(path: str | Path) -> Recording:
-    """Read a recording by its suffix (.trc, .csv Motive export, .c3d); frames in mm."""
+def load_recording(path: str | Path, unlabeled: bool = False) -> Recording:
+    """Read a recording by its suffix (.trc, .csv Motive export, .c3d); frames in mm.
+    unlabeled: keep a Motive export's ``Unlabeled ...`` markers (TRC and C3D keep every point).
+    """
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".trc":
@@ -20,7 +22,7 @@ def load_recording(path: str | Path) -> Recording:
     if suffix == ".csv":
         from .motive_csv import read_motive_csv
 
-        return read_motive_csv(path)
+        return read_motive_csv(path, unlabeled)
     if suffix == ".c3d":
         from .c3d import read_c3d
 

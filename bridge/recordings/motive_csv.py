@@ -13,7 +13,8 @@ Layout::
     0,0.000000,...
 
 Only ``Marker`` columns of kind ``Position`` with axes X, Y, Z are read; rigid bodies, rigid-body
-and bone markers, ``Unlabeled ...`` markers and quality/error columns are skipped. Empty cells
+and bone markers, ``Unlabeled ...`` markers (unless asked for: a capture to label, ``handbridge
+label``) and quality/error columns are skipped. Empty cells
 mean an occluded marker (NaN). ``Length Units`` Millimeters / Centimeters / Meters are converted
 to mm; the rate is ``Export Frame Rate`` (else ``Capture Frame Rate``). The label rows may start
 in the first or the second column (Motive versions differ). Errors name ``file:line``.
@@ -68,7 +69,8 @@ def _read_header(rows: Any, path: Path) -> tuple[dict[str, list[str]], list[str]
 
 
 def _marker_columns(
-    labeled: dict[str, list[str]], kinds: list[str], axes: list[str], path: Path, line: int
+    labeled: dict[str, list[str]], kinds: list[str], axes: list[str], path: Path, line: int,
+    unlabeled: bool = False,
 ) -> tuple[list[str], list[list[int]]]:
     for need in ("type", "name"):
         if need not in labeled:
@@ -83,7 +85,7 @@ def _marker_columns(
         name = names[c].strip() if c < len(names) else ""
         if typ != "Marker" or kind != "Position" or axis not in ("X", "Y", "Z"):
             continue
-        if name.lower().startswith("unlabeled"):
+        if name.lower().startswith("unlabeled") and not unlabeled:
             skipped.add(name)
             continue
         xyz = columns.setdefault(name, {})
@@ -93,7 +95,8 @@ def _marker_columns(
     if skipped:
         log.debug("%s: skipped %d unlabeled markers", path, len(skipped))
     if not columns:
-        raise RecordingError(f"{path}: no labeled Marker position columns")
+        raise RecordingError(f"{path}: no {'' if unlabeled else 'labeled '}Marker position "
+                             "columns")
     for name, xyz in columns.items():
         if set(xyz) != {"X", "Y", "Z"}:
             raise RecordingError(
@@ -103,8 +106,10 @@ def _marker_columns(
     return marker_names, [[columns[n][a] for a in "XYZ"] for n in marker_names]
 
 
-def read_motive_csv(path: str | Path) -> Recording:
-    """Read a Motive CSV export into a Recording (mm, NaN for occluded markers)."""
+def read_motive_csv(path: str | Path, unlabeled: bool = False) -> Recording:
+    """Read a Motive CSV export into a Recording (mm, NaN for occluded markers); unlabeled:
+    keep the ``Unlabeled ...`` markers too.
+    """
     path = Path(path)
     try:
         f = path.open(newline="", encoding="utf-8-sig")
@@ -128,7 +133,7 @@ def read_motive_csv(path: str | Path) -> Recording:
             if not (np.isfinite(rate) and rate > 0):
                 raise RecordingError(f"{path}:1: frame rate must be positive, got {rate_text!r}")
             labeled, kinds, axes, line = _read_header(rows, path)
-            names, cols = _marker_columns(labeled, kinds, axes, path, line)
+            names, cols = _marker_columns(labeled, kinds, axes, path, line, unlabeled)
             flat = [c for xyz in cols for c in xyz]
             need = max(flat) + 1
             frames = []

@@ -112,3 +112,12 @@ def test_missing_file_and_binary_file(tmp_path: Path) -> None:
     (tmp_path / "b.csv").write_bytes(b"\xff\xfe\x00\x81garbage")
     with pytest.raises(RecordingError, match="b.csv"):
         read_motive_csv(tmp_path / "b.csv")
+
+
+def test_unlabeled_markers_are_kept_when_asked(tmp_path: Path, motive_writer, truth) -> None:
+    path = motive_writer(tmp_path / "take.csv", truth, NAMES)
+    rec = load_recording(path, unlabeled=True)  # a capture to label: every marker
+    assert rec.labels == NAMES + ["Unlabeled 1000"]  # rigid-body markers still left out
+    np.testing.assert_allclose(rec.in_markerset(default_markerset()), truth, atol=1e-6)
+    only = motive_writer(tmp_path / "t.csv", truth[:, :0], [])
+    assert read_motive_csv(only, unlabeled=True).labels == ["Unlabeled 1000"]
