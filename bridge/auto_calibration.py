@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import threading
+import time
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures import wait as wait_for_futures
 
@@ -94,16 +95,33 @@ class AutoCalibration:
             future = _failed(exc)
         self._future = future
 
-    def wait(self, timeout_s: float | None = None) -> None:
-        """Block until an estimate in flight has come back, at most timeout_s seconds (None:
-        as long as it takes), so that ``ready`` returns it: for offline labeling, where the
-        frames wait for the calibration instead of going on without it. Returns at once when
-        none is in flight.
+    def wait(self, timeout_s: float | None = None) -> bool:
+        """Block until an estimate in flight has come back, at most timeout_s seconds in all
+        (None: as long as it takes), so that ``ready`` returns it: for offline labeling, where
+        the frames wait for the calibration instead of going on without it. True when nothing
+        is in flight any more (at once when nothing was).
         """
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+
+        def left() -> float | None:
+            return None if deadline is None else max(0.0, deadline - time.monotonic())
+
         if self._thread is not None:
-            self._thread.join(timeout_s)
+            self._thread.join(left())
+            if self._thread.is_alive():
+                return False
         if self._future is not None:
-            wait_for_futures([self._future], timeout_s)
+            wait_for_futures([self._future], left())
+            return self._future.done()
+        return True
+
+    def close(self) -> None:
+        """Let the estimate's child process go (a bridge or a run that ends before taking the
+        estimate over); the hand keeps what it has.
+        """
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
     def ready(self):
         """The estimated Calibration, once, when it has come back; else None."""

@@ -12,34 +12,42 @@ Input (TRC, Motive CSV or C3D; mm, cm or m, read as mm):
   set (e.g. Motive's ``Unlabeled 1001``, ..., which are read here): every finite point of a
   frame is one unlabeled point, whatever the file calls it. No truth.
 - **labeled hands**: one or two recordings of han19 hands (one per hand, the side in the file
-  name, as ``handbridge publish`` replays them). The points of each frame are shuffled and
-  their labels hidden from the bridge; they are kept as the truth, and the summary scores the
-  labeling against it (``frames_right``: every visible marker of every hand labeled right).
+  name, else the one hand expected, else right; as ``handbridge publish`` replays them). The
+  points of each frame are shuffled and their labels hidden from the bridge; they are kept as
+  the truth, and the summary scores the labeling against it (``frames_right``: every visible
+  marker of every hand labeled right). Two files of different lengths are labeled as long as
+  the shorter (logged).
 
-Every frame goes through the bridge's own Pipeline (hands split, labels tracked, the CNN for
-new and reappearing markers, the IK check) in file order, at the tracker time frame / rate:
-the labels the bridge would publish live at the file's rate on a machine that keeps up. A hand
-without a calibration file is calibrated from its first accepted frames as in ``handbridge
-serve`` (``auto_calibrate_frames``), and here the frames wait for that estimate, so that the
-output does not depend on the machine's speed.
+Every frame goes through the wire (float32, the ``max_points`` limit: a frame the live bridge
+would drop as malformed is counted as ``skipped`` and written as a frame without labels) and
+the bridge's own Pipeline (hands split, labels tracked, the CNN for new and reappearing
+markers, the IK check) in file order, at the tracker time frame / rate: the labels the bridge
+would publish live at the file's rate on a machine that keeps up. A hand without a calibration
+file is calibrated from its first accepted frames as in ``handbridge serve``
+(``auto_calibrate_frames``), and here the frames wait for that estimate (at most
+``pipeline.CALIBRATION_WAIT_S``), so that the output does not depend on the machine's speed.
 
-Output in DIR, per hand side S (the sides: ``--hands``/``--sides``, else the labeled input's,
-else the settings'):
+Output in DIR, written frame by frame, per expected hand side S (``--hands``/``--sides``, else
+the labeled input's sides, else the settings'):
 
 - ``labeled_S.trc``: the labeled markers in han19 order and names, mm, the input's (tracker,
-  right-handed) frame and rate; empty cells where the bridge labeled no point as that marker
-  (hidden, or the hand lost). Every handbridge command reads it back, e.g. ``handbridge
-  calibrate DIR/labeled_right.trc --out me.json`` for the user's own hand calibration.
-- ``poses_S.csv``: one row per frame: ``frame``, ``time_s``, ``state``, ``labeling_method``,
-  ``ik_residual_mm``, ``ik_iterations``, the wrist position (m, tracker frame) and orientation
-  (xyzw, the palm frame to the tracker frame), and the 21 joint angles (rad, in
-  ``bridge.ik.JOINT_NAMES`` order); the pose cells are empty where the hand has no pose (lost,
-  or ``--no-ik``).
+  right-handed) frame and rate, frames numbered from 0; empty cells where the bridge labeled
+  no point as that marker (hidden, the hand lost, or a labeling the IK check rejected: state
+  ``implausible``). Every handbridge command reads it back, e.g. ``handbridge calibrate
+  DIR/labeled_right.trc --out me.json`` for the user's own hand calibration.
+- ``poses_S.csv``: one row per frame: ``frame``, ``time_s``, ``state`` (the wire's, or
+  ``skipped``), ``labeling_method``, ``ik_residual_mm``, ``ik_iterations``, the wrist position
+  (m, tracker frame) and orientation (xyzw, the palm frame to the tracker frame), and the 21
+  joint angles (rad, in ``bridge.ik.JOINT_NAMES`` order). As on the wire, an ``implausible``
+  or ``too_few_markers`` row holds the last good pose; the pose cells are empty where the hand
+  has none (lost, skipped, or ``--no-ik``).
 - ``summary.json`` (and ``--json FILE``): frames, the sides, each side's count of every state,
-  the frames with a CNN call, the ms of work per frame, and with truth ``frames_right``.
+  the frames skipped, the frames with a CNN call, the ms of work per frame (after a warm-up),
+  and with truth ``frames_right``.
 
-Bad input: an unreadable or unknown file, two captures, or more than two files is a clear error
-(exit 2) before anything is written.
+Bad input: an unreadable or unknown file, a capture beside another file, more than two files,
+or labeled hands the settings do not expect (``--hands 1`` for a left and a right file) is a
+clear error (exit 2) before anything is written.
 """
 
 from __future__ import annotations
@@ -47,11 +55,12 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import logging
 import sys
 import time
 from collections import Counter
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -60,11 +69,20 @@ import numpy as np
 from .errors import HandbridgeError
 from .ik.joints import JOINT_NAMES
 from .markerset import MarkerSet, default_markerset
-from .recordings import Recording, load_recording, write_trc
+from .recordings import Recording, load_recording
+from .recordings.trc import trc_header, trc_row
 from .settings import BridgeSettings
 from .sources.replay import ReplayConfig, ReplaySource
 from .sources.source import SourceFrame
-from .wire.convert import HandPoseOut, MarkerTruthOut, RawMarkerFrame
+from .wire.convert import (
+    HandPoseOut,
+    MalformedFrame,
+    MarkerTruthOut,
+    decode_marker_frame,
+    encode_marker_frame,
+)
+
+log = logging.getLogger(__name__)
 
 SOURCE_ID = "offline"
 PROGRESS_INTERVAL_S = 5.0
@@ -91,37 +109,59 @@ class CaptureFrames:
             yield SourceFrame(pts, f, int(round(f * period_ns)))
 
 
-def open_input(paths: list[str | Path], sides: tuple[str, ...] | None = None,
+def open_input(paths: list[str | Path], side: str | None = None,
                markerset: MarkerSet | None = None) -> ReplaySource | CaptureFrames:
     """The frames of the input: labeled han19 hands (one or two files) as a shuffled replay
     with truth, in place (no hand moved apart), or one capture (any other columns) as
-    unlabeled points. sides: the labeled files' sides when there is one per file (else each
-    file name's; one file without a side is a right hand).
+    unlabeled points. side: the side of one labeled file whose name says none (default right).
     """
     ms = markerset or default_markerset()
     if not 1 <= len(paths) <= 2:
         raise HandbridgeError(f"label takes one or two recordings, got {len(paths)}")
     recordings = [load_recording(p, unlabeled=True) for p in paths]
-    labeled = [all(n in r.labels for n in ms.names) for r in recordings]
-    if all(labeled):
-        if not (sides and len(sides) == len(recordings)):
-            sides = (recordings[0].side or "right",) if len(recordings) == 1 else None
+    lacking = [[n for n in ms.names if n not in r.labels] for r in recordings]
+    if not any(lacking):
+        sides = (recordings[0].side or side or "right",) if len(recordings) == 1 else None
+        if len({len(r) for r in recordings}) > 1:
+            log.warning("the recordings have %s frames: labeled as long as the shorter",
+                        " and ".join(str(len(r)) for r in recordings))
         return ReplaySource(recordings, ReplayConfig(hand_separation_mm=0.0), ms, sides=sides)
     if len(recordings) > 1:
-        names = ", ".join(str(r.path) for r, ok in zip(recordings, labeled, strict=True)
-                          if not ok)
+        names = ", ".join(str(r.path) for r, miss in zip(recordings, lacking, strict=True)
+                          if miss)
         raise HandbridgeError(f"{names}: not a labeled han19 hand; give one capture alone, or "
                               "one or two labeled hands")
+    if len(lacking[0]) < len(ms.names):
+        log.info("%s lacks the markers %s: labeled as a capture, not scored",
+                 recordings[0].path, ", ".join(lacking[0]))
     return CaptureFrames(recordings[0])
 
 
-@dataclass
-class _HandRows:
-    """One side's output as it grows: labeled markers (mm) and pose rows."""
+class _HandWriter:
+    """One side's two files, written frame by frame: labeled markers (TRC) and poses (CSV)."""
 
-    markers_mm: list[np.ndarray] = field(default_factory=list)
-    poses: list[list[Any]] = field(default_factory=list)
-    states: Counter = field(default_factory=Counter)
+    def __init__(self, out: Path, side: str, markerset: MarkerSet, rate_hz: float,
+                 n_frames: int) -> None:
+        self.rate_hz, self.states = rate_hz, Counter()
+        self.trc_path, self.csv_path = out / f"labeled_{side}.trc", out / f"poses_{side}.csv"
+        self._trc = self.trc_path.open("w")
+        self._trc.write(trc_header(self.trc_path.name, markerset.names, rate_hz, n_frames))
+        self._csv_file = self.csv_path.open("w", newline="")
+        self._csv = csv.writer(self._csv_file)
+        self._csv.writerow(pose_columns())
+
+    def add(self, frame: int, hand: HandPoseOut | None, n_markers: int) -> None:
+        """One frame's hand (None: the frame was skipped)."""
+        state = "skipped" if hand is None else hand.state
+        self.states[state] += 1
+        labeled = hand is not None and state != "implausible"
+        markers = hand.marker_positions_m * 1e3 if labeled else np.full((n_markers, 3), np.nan)
+        self._trc.write(trc_row(frame, markers, self.rate_hz))
+        self._csv.writerow(_pose_row(frame, frame / self.rate_hz, state, hand))
+
+    def close(self) -> None:
+        self._trc.close()
+        self._csv_file.close()
 
 
 def pose_columns() -> list[str]:
@@ -131,10 +171,11 @@ def pose_columns() -> list[str]:
              "wrist_qw"] + [f"{n}_rad" for n in JOINT_NAMES])
 
 
-def _pose_row(frame: int, time_s: float, hand: HandPoseOut) -> list[Any]:
+def _pose_row(frame: int, time_s: float, state: str, hand: HandPoseOut | None) -> list[Any]:
     """A poses CSV row (``pose_columns``); the pose cells empty where the hand has none."""
-    row: list[Any] = [frame, f"{time_s:.6f}", hand.state, hand.labeling_method]
-    if hand.wrist_position_m.size == 0:
+    method = "" if hand is None else hand.labeling_method
+    row: list[Any] = [frame, f"{time_s:.6f}", state, method]
+    if hand is None or hand.wrist_position_m.size == 0:
         return row + [""] * (2 + 7 + len(JOINT_NAMES))
     row += [f"{hand.ik_residual_mm:.3f}", hand.ik_iterations]
     row += [f"{v:.6f}" for v in hand.wrist_position_m.tolist()]
@@ -150,6 +191,7 @@ class LabelSummary:
     rate_hz: float
     sides: tuple[str, ...]
     states: dict[str, dict[str, int]]
+    skipped: int
     cnn_frames: int
     ms_per_frame: float
     frames_scored: int
@@ -167,69 +209,67 @@ def label_frames(source: ReplaySource | CaptureFrames, settings: BridgeSettings,
     from .labeling.model import DEFAULT_MODELS
     from .pipeline import Pipeline, pinocchio_ik_factory
 
+    unexpected = set(source.hand_sides) - set(settings.sides)
+    if unexpected:
+        raise HandbridgeError(f"the input holds a {' and a '.join(sorted(unexpected))} hand, "
+                              f"the bridge expects {' and '.join(settings.sides)}: pass --hands "
+                              "or --sides for every hand in the input")
     labeler = Labeler.from_models(Path(settings.models_dir) if settings.models_dir
                                   else DEFAULT_MODELS)
     pipe = Pipeline(settings, labeler.label,
                     pinocchio_ik_factory(settings) if settings.ik else None,
                     side_fn=labeler.sides_of)
-    n_markers = len(pipe.markerset)
-    rows = {s: _HandRows() for s in settings.sides}
-    n = cnn = scored = right = 0
-    work_ns = 0
-    total = len(source)
+    pipe.warm_up()  # the first inference and IK models, outside the timing
+    n_markers, total = len(pipe.markerset), len(source)
+    out.mkdir(parents=True, exist_ok=True)
+    writers = {s: _HandWriter(out, s, pipe.markerset, source.rate_hz, total)
+               for s in settings.sides}
+    n = skipped = cnn = scored = right = work_ns = 0
     next_report = time.monotonic() + PROGRESS_INTERVAL_S
-    for k, frame in enumerate(source):
-        raw = RawMarkerFrame(frame.points_mm, SOURCE_ID, frame.frame_number,
-                             frame.timestamp_ns, 0)
-        t0 = time.perf_counter_ns()
-        poses, info = pipe.process(raw, 0)
-        later = pipe.confirm()  # the relabels it deferred, as the service runs them
-        work_ns += time.perf_counter_ns() - t0
-        pipe.wait_for_calibrations()
-        n += 1
-        cnn += (info.cnn_calls + later.cnn_calls) > 0
-        by_side = {h.side: h for h in poses.hands}
-        for side, hand_rows in rows.items():
-            hand = by_side.get(side) or HandPoseOut.lost(side, n_markers)
-            hand_rows.markers_mm.append(hand.marker_positions_m * 1e3)
-            hand_rows.poses.append(_pose_row(k, frame.timestamp_ns * 1e-9, hand))
-            hand_rows.states[hand.state] += 1
-        if frame.truth_labels is not None:
-            truth = MarkerTruthOut(SOURCE_ID, frame.frame_number, frame.truth_labels,
-                                   frame.truth_hand, source.hand_sides)
-            scored += 1
-            right += frame_correct(frame.points_mm, truth, poses)
-        if progress and time.monotonic() >= next_report:
-            next_report += PROGRESS_INTERVAL_S
-            print(f"label: {n}/{total} frames ({100 * n / max(total, 1):.0f} %), "
-                  f"{work_ns / 1e6 / n:.2f} ms a frame", file=sys.stderr, flush=True)
-    files = _write(out, rows, pipe.markerset, source.rate_hz)
+    try:
+        for frame in source:
+            data = encode_marker_frame(frame.points_mm, SOURCE_ID, frame.frame_number,
+                                       frame.timestamp_ns)
+            t0 = time.perf_counter_ns()
+            try:  # the wire, as live: float32 and the bridge's max_points
+                raw = decode_marker_frame(data, max_points=settings.max_points)
+            except MalformedFrame as exc:
+                log.warning("frame %d skipped, as the bridge would: %s", n, exc)
+                skipped += 1
+                for w in writers.values():
+                    w.add(n, None, n_markers)
+                n += 1
+                continue
+            poses, info = pipe.process(raw, 0)
+            later = pipe.confirm()  # the relabels it deferred, as the service runs them
+            work_ns += time.perf_counter_ns() - t0
+            pipe.wait_for_calibrations()
+            cnn += (info.cnn_calls + later.cnn_calls) > 0
+            by_side = {h.side: h for h in poses.hands}
+            for side, w in writers.items():
+                w.add(n, by_side.get(side) or HandPoseOut.lost(side, n_markers), n_markers)
+            if frame.truth_labels is not None:
+                truth = MarkerTruthOut(SOURCE_ID, frame.frame_number, frame.truth_labels,
+                                       frame.truth_hand, source.hand_sides)
+                scored += 1
+                right += frame_correct(raw.points_mm, truth, poses)
+            n += 1
+            if progress and time.monotonic() >= next_report:
+                next_report += PROGRESS_INTERVAL_S
+                print(f"label: {n}/{total} frames ({100 * n / max(total, 1):.0f} %), "
+                      f"{work_ns / 1e6 / n:.2f} ms a frame", file=sys.stderr, flush=True)
+    finally:
+        for w in writers.values():
+            w.close()
+        pipe.close()
     summary = LabelSummary(
         frames=n, rate_hz=float(source.rate_hz), sides=tuple(settings.sides),
-        states={s: dict(r.states) for s, r in rows.items()}, cnn_frames=int(cnn),
-        ms_per_frame=work_ns / 1e6 / max(n, 1), frames_scored=scored,
-        frames_right=right / scored if scored else None, files=files)
+        states={s: dict(w.states) for s, w in writers.items()}, skipped=skipped,
+        cnn_frames=int(cnn), ms_per_frame=work_ns / 1e6 / max(n - skipped, 1),
+        frames_scored=scored, frames_right=right / scored if scored else None,
+        files=[str(p) for w in writers.values() for p in (w.trc_path, w.csv_path)])
     (out / "summary.json").write_text(json.dumps(summary.__dict__, indent=2) + "\n")
     return summary
-
-
-def _write(out: Path, rows: dict[str, _HandRows], markerset: MarkerSet,
-           rate_hz: float) -> list[str]:
-    """Each side's labeled TRC and poses CSV in out; their paths."""
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    for side, hand_rows in rows.items():
-        frames = (np.stack(hand_rows.markers_mm) if hand_rows.markers_mm
-                  else np.zeros((0, len(markerset), 3)))
-        trc = out / f"labeled_{side}.trc"
-        write_trc(trc, frames, markerset.names, rate_hz)
-        poses = out / f"poses_{side}.csv"
-        with poses.open("w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(pose_columns())
-            writer.writerows(hand_rows.poses)
-        files += [str(trc), str(poses)]
-    return files
 
 
 # ------------------------------------------------------------------------------- the command
@@ -261,7 +301,8 @@ def run(args: argparse.Namespace) -> int:
     """Label the input and write the files (see the module docstring)."""
     from .service import settings_from_args
 
-    source = open_input(args.paths, tuple(args.sides) if args.sides else None)
+    one = args.sides[0] if args.sides and len(args.sides) == 1 else None
+    source = open_input(args.paths, side=one or ("right" if args.hands == 1 else None))
     if not args.sides and not args.hands and source.hand_sides:
         args.sides = list(source.hand_sides)
     settings = settings_from_args(args)
@@ -278,6 +319,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{side}: {counts}")
     score = ("" if summary.frames_right is None
              else f"; {100 * summary.frames_right:.2f} % of frames fully right")
-    print(f"{summary.frames} frames, CNN in {summary.cnn_frames}, "
+    skipped = f", {summary.skipped} skipped" if summary.skipped else ""
+    print(f"{summary.frames} frames{skipped}, CNN in {summary.cnn_frames}, "
           f"{summary.ms_per_frame:.2f} ms a frame{score}; wrote {out}/")
     return 0

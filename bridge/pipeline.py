@@ -36,6 +36,10 @@ from .wire.convert import HandPoseOut, PoseFrame, RawMarkerFrame
 
 log = logging.getLogger(__name__)
 
+CALIBRATION_WAIT_S = 120.0
+"""How long ``Pipeline.wait_for_calibrations`` waits for one hand's estimate (about a second
+on the 2-core VM) before it gives up on it."""
+
 
 class HandIK(Protocol):
     """IK of one hand: the tracker's plausibility check, and the pose of an accepted result."""
@@ -129,6 +133,7 @@ class Pipeline:
         self._sources: dict[str, _SourceHands] = {}
         self._spare: _SourceHands | None = None
         self._deferred: dict[str, _SourceHands] = {}  # sources with a relabel to confirm
+        self._not_waited: set[Any] = set()  # calibrations wait_for_calibrations gave up on
 
     def warm_up(self) -> float:
         """Build the first source's hands and run the labeler and IK once; seconds it took.
@@ -229,15 +234,28 @@ class Pipeline:
         )
         return frame, info
 
-    def wait_for_calibrations(self) -> None:
+    def wait_for_calibrations(self, timeout_s: float = CALIBRATION_WAIT_S) -> None:
         """Block until every hand calibration estimated in the background has come back
         (``bridge.auto_calibration``; the hand takes it over at its next frame): offline
-        labeling, where the result must not depend on how fast the estimate was.
+        labeling, where the result must not depend on how fast the estimate was. One that
+        has not come back within timeout_s is logged and no longer waited for.
         """
+        for hands in self._sources.values():
+            for side, ik in hands.iks.items():
+                auto = getattr(ik, "auto", None)
+                if auto is None or auto in self._not_waited:
+                    continue
+                if not auto.wait(timeout_s):
+                    self._not_waited.add(auto)
+                    log.warning("%s hand: its calibration did not come back within %.0f s; "
+                                "going on without waiting for it", side, timeout_s)
+
+    def close(self) -> None:
+        """Let the background calibrations' child processes go."""
         for hands in self._sources.values():
             for ik in hands.iks.values():
                 if (auto := getattr(ik, "auto", None)) is not None:
-                    auto.wait()
+                    auto.close()
 
     @property
     def deferring(self) -> bool:

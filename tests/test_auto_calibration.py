@@ -47,10 +47,13 @@ def test_wait_blocks_until_the_estimate_is_back():
     rng = np.random.default_rng(3)
     frames = observe(model, trajectory(model, rng, 30, keyframe_every=10), rng, noise_mm=0.5)
     auto = AutoCalibration("right", frames=30)
-    auto.wait()  # nothing in flight: at once
+    assert auto.wait()  # nothing in flight: at once
     for f in frames:
         auto.add(f)
-    auto.wait()
+    t0 = time.monotonic()
+    assert not auto.wait(0.05)  # a child process starts in far more than 50 ms
+    assert time.monotonic() - t0 < 0.5  # one deadline for the thread and the estimate
+    assert auto.wait()
     assert auto.ready() is not None and auto.done
 
 

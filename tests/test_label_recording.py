@@ -115,8 +115,71 @@ def test_labeled_input_keeps_its_sides_and_places(tmp_path):
     assert isinstance(source, ReplaySource) and source.hand_sides == ("left", "right")
     np.testing.assert_array_equal(source.hands[1][:3], load_recording(
         demo_path("right")).frames[:3])  # not moved apart: positions as in the file
-    one = open_input([demo_path("left")], sides=("right",))
-    assert one.hand_sides == ("right",)
+    unnamed = tmp_path / "take.trc"
+    unnamed.write_text(demo_path("left").read_text())
+    assert open_input([unnamed]).hand_sides == ("right",)
+    assert open_input([unnamed], side="left").hand_sides == ("left",)
+    assert open_input([demo_path("left")], side="right").hand_sides == ("left",)  # the name's
+
+
+def test_labeled_hands_the_settings_do_not_expect_are_refused(tmp_path, capsys):
+    assert main(["label", str(demo_path("left")), str(demo_path("right")), "--hands", "1",
+                 "--out", str(tmp_path / "out")]) == 2
+    assert "holds a left hand, the bridge expects right" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_files_of_different_lengths_are_labeled_as_long_as_the_shorter(tmp_path, demo_frames,
+                                                                        markerset, caplog):
+    short = tmp_path / "short_right.trc"
+    write_trc(short, demo_frames["right"][:40], markerset.names, 120.0)
+    assert main(["label", str(demo_path("left")), str(short), "--out", str(tmp_path / "out"),
+                 *CALIBRATIONS]) == 0
+    assert "the recordings have 300 and 40 frames" in caplog.text
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["frames"] == 40
+
+
+def test_a_frame_the_bridge_would_drop_is_skipped_and_kept_in_place(tmp_path, demo_frames,
+                                                                    markerset):
+    x = demo_frames["right"][:30]
+    ghosts = np.full((30, 5, 3), np.nan)
+    ghosts[10:13] = 500.0 + np.arange(15).reshape(5, 3)  # frames 10-12: 24 points
+    write_trc(tmp_path / "capture.trc", np.concatenate([x, ghosts], axis=1),
+              [f"Unlabeled {i}" for i in range(24)], 120.0)
+    settings = tmp_path / "settings.json"
+    settings.write_text(json.dumps({"max_points": 20}))
+    out = tmp_path / "out"
+    assert main(["label", str(tmp_path / "capture.trc"), "--settings", str(settings),
+                 "--out", str(out), *CALIBRATIONS]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames"] == 30 and summary["skipped"] == 3
+    assert summary["states"]["right"]["skipped"] == 3
+    got = load_recording(out / "labeled_right.trc").in_markerset(markerset)
+    assert len(got) == 30 and np.isnan(got[10:13]).all() and np.isfinite(got[13]).any()
+    rows = _rows(out / "poses_right.csv")
+    assert [r[2] for r in rows[11:14]] == ["skipped"] * 3 and rows[14][2] != "skipped"
+
+
+def test_a_rejected_labeling_is_no_labeled_marker(tmp_path, markerset):
+    from bridge.label_recording import _HandWriter
+    from bridge.wire.convert import HandPoseOut
+
+    def hand(state):
+        m = np.arange(57, dtype=float).reshape(19, 3) * 1e-3
+        return HandPoseOut(side="right", state=state, labeling_method="palmp",
+                           marker_positions_m=m, marker_valid=np.ones(19, bool),
+                           joint_angles_rad=np.zeros(0), wrist_position_m=np.zeros(0),
+                           wrist_orientation_xyzw=np.zeros(0), openxr_positions_m=np.zeros(0),
+                           openxr_orientations_xyzw=np.zeros(0))
+
+    w = _HandWriter(tmp_path, "right", markerset, 120.0, 2)
+    w.add(0, hand("relabeled"), 19)
+    w.add(1, hand("implausible"), 19)
+    w.close()
+    got = load_recording(tmp_path / "labeled_right.trc").in_markerset(markerset)
+    assert np.isfinite(got[0]).all() and np.isnan(got[1]).all()
+    assert [r[2] for r in _rows(tmp_path / "poses_right.csv")[1:]] == ["relabeled",
+                                                                         "implausible"]
 
 
 @pytest.mark.parametrize("extra, message", [

@@ -74,6 +74,29 @@ def read_trc(path: str | Path) -> Recording:
     return Recording(frames=frames, names=names, rate_hz=rate, path=path)
 
 
+def trc_header(file_name: str, names: list[str] | tuple[str, ...], rate_hz: float,
+               n_frames: int) -> str:
+    """The five header lines of a TRC file (mm) of these marker names, with a newline each."""
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise RecordingError(f"frame rate must be positive, got {rate_hz}")
+    rate, m = f"{rate_hz:.10g}", len(names)
+    lines = [f"PathFileType\t4\t(X/Y/Z)\t{file_name}",
+             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
+             "OrigDataStartFrame\tOrigNumFrames",
+             f"{rate}\t{rate}\t{n_frames}\t{m}\tmm\t{rate}\t1\t{n_frames}",
+             "Frame#\tTime\t" + "\t\t\t".join(names),
+             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(m))]
+    return "\n".join(lines) + "\n"
+
+
+def trc_row(frame: int, frame_mm: np.ndarray, rate_hz: float) -> str:
+    """One TRC data line (with its newline): frame number, time frame / rate_hz (s), and the
+    (M, 3) positions in mm, NaN as empty cells.
+    """
+    cells = ["" if v != v else f"{v:.4f}" for v in np.asarray(frame_mm, float).ravel().tolist()]
+    return f"{frame}\t{frame / rate_hz:.6f}\t" + "\t".join(cells) + "\n"
+
+
 def write_trc(path: str | Path, frames_mm: np.ndarray, names: list[str] | tuple[str, ...],
               rate_hz: float) -> None:
     """Write frames (F, M, 3) in mm (NaN: a missing marker, an empty cell) as a TRC file with
@@ -83,16 +106,5 @@ def write_trc(path: str | Path, frames_mm: np.ndarray, names: list[str] | tuple[
     x = np.asarray(frames_mm, dtype=np.float64)
     if x.ndim != 3 or x.shape[1:] != (len(names), 3):
         raise RecordingError(f"frames must have shape (F, {len(names)}, 3), got {x.shape}")
-    if not (np.isfinite(rate_hz) and rate_hz > 0):
-        raise RecordingError(f"frame rate must be positive, got {rate_hz}")
-    n, m = len(x), len(names)
-    lines = [f"PathFileType\t4\t(X/Y/Z)\t{path.name}",
-             "DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\t"
-             "OrigDataStartFrame\tOrigNumFrames",
-             f"{rate_hz:g}\t{rate_hz:g}\t{n}\t{m}\tmm\t{rate_hz:g}\t1\t{n}",
-             "Frame#\tTime\t" + "\t\t\t".join(names),
-             "\t\t" + "\t".join(f"X{i + 1}\tY{i + 1}\tZ{i + 1}" for i in range(m))]
-    for f, frame in enumerate(x.reshape(n, 3 * m)):
-        cells = ["" if not np.isfinite(v) else f"{v:.4f}" for v in frame.tolist()]
-        lines.append(f"{f}\t{f / rate_hz:.6f}\t" + "\t".join(cells))
-    path.write_text("\n".join(lines) + "\n")
+    text = trc_header(path.name, names, rate_hz, len(x))
+    path.write_text(text + "".join(trc_row(f, frame, rate_hz) for f, frame in enumerate(x)))
