@@ -275,25 +275,15 @@ def label_frames(source: ReplaySource | CaptureFrames, settings: BridgeSettings,
 # ------------------------------------------------------------------------------- the command
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``handbridge label``."""
+    from .service import add_settings_arguments
+
     parser.add_argument("paths", nargs="+", metavar="INPUT",
                         help="one capture, or one or two labeled han19 hands (.trc, Motive "
                              ".csv, .c3d)")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write into")
-    parser.add_argument("--settings", metavar="FILE",
-                        help="bridge settings, .json or .toml (see docs/service.md)")
-    parser.add_argument("--hands", type=int, choices=[1, 2], help="hands in the capture")
-    parser.add_argument("--sides", nargs="+", choices=["left", "right"],
-                        help="the hands expected (default: the labeled input's, else right; "
-                             "--hands 2: left right)")
-    parser.add_argument("--models", metavar="DIR",
-                        help="models folder (default: the shipped models)")
-    parser.add_argument("--method", choices=["rpa", "pca", "palmp", "multi"],
-                        help="CNN method for relabeling (default: the settings', palmp)")
-    parser.add_argument("--calibration", metavar="FILE",
-                        help="hand calibration JSON (handbridge calibrate), both hands")
-    parser.add_argument("--calibration-left", metavar="FILE", help="the left hand's own")
-    parser.add_argument("--calibration-right", metavar="FILE", help="the right hand's own")
-    parser.add_argument("--no-ik", action="store_true", help="labeled markers only, no poses")
+    add_settings_arguments(parser, hands_help="hands in the capture",
+                           sides_default="the labeled input's, else right; --hands 2: left "
+                                         "right")
     parser.add_argument("--json", metavar="FILE", help="also write the summary here")
 
 

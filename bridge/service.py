@@ -588,13 +588,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``handbridge serve``."""
     from .cli import add_zenoh_arguments
 
-    parser.add_argument("--settings", metavar="FILE",
-                        help="bridge settings, .json or .toml (see docs/service.md)")
+    add_settings_arguments(parser, hands_help="hands per source",
+                           sides_default="right; --hands 2: left right")
     parser.add_argument("--bridge-id", help="id in the status and liveliness keys")
     parser.add_argument("--source", help="marker source id to subscribe to (default: every)")
-    parser.add_argument("--hands", type=int, choices=[1, 2], help="hands per source")
+    parser.add_argument("--cpu-latency-us", type=latency_arg, metavar="US|off",
+                        help="hold a CPU latency request (Linux PM QoS) while frames flow: "
+                        "idle cores wake within US microseconds (default 0: they poll; off: "
+                        "none; needs root or access to /dev/cpu_dma_latency)")
+    add_realtime_argument(parser, default=None)  # None: the settings file's (default 1)
+    parser.add_argument("--seconds", type=float, help="stop after this long (tests, demos)")
+    add_zenoh_arguments(parser)
+
+
+def add_settings_arguments(parser: argparse.ArgumentParser, hands_help: str,
+                           sides_default: str) -> None:
+    """The flags ``settings_from_args`` reads that every user of the Pipeline shares: the
+    settings file, the hands, the models and method, the calibrations and ``--no-ik``.
+    """
+    parser.add_argument("--settings", metavar="FILE",
+                        help="bridge settings, .json or .toml (see docs/service.md)")
+    parser.add_argument("--hands", type=int, choices=[1, 2], help=hands_help)
     parser.add_argument("--sides", nargs="+", choices=["left", "right"],
-                        help="the hands expected (default: right; --hands 2: left right)")
+                        help=f"the hands expected (default: {sides_default})")
     parser.add_argument("--models", metavar="DIR",
                         help="models folder (default: the shipped models)")
     parser.add_argument("--method", choices=["rpa", "pca", "palmp", "multi"],
@@ -603,14 +619,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="hand calibration JSON (handbridge calibrate), both hands")
     parser.add_argument("--calibration-left", metavar="FILE", help="the left hand's own")
     parser.add_argument("--calibration-right", metavar="FILE", help="the right hand's own")
-    parser.add_argument("--no-ik", action="store_true", help="publish labeled markers only")
-    parser.add_argument("--cpu-latency-us", type=latency_arg, metavar="US|off",
-                        help="hold a CPU latency request (Linux PM QoS) while frames flow: "
-                        "idle cores wake within US microseconds (default 0: they poll; off: "
-                        "none; needs root or access to /dev/cpu_dma_latency)")
-    add_realtime_argument(parser, default=None)  # None: the settings file's (default 1)
-    parser.add_argument("--seconds", type=float, help="stop after this long (tests, demos)")
-    add_zenoh_arguments(parser)
+    parser.add_argument("--no-ik", action="store_true", help="labeled markers only, no poses")
 
 
 def settings_from_args(args: argparse.Namespace) -> BridgeSettings:
