@@ -4,7 +4,7 @@
 
     handbridge label INPUT [INPUT] --out DIR [--hands 1|2] [--sides S ...] [--settings FILE]
                      [--calibration FILE] [--calibration-left FILE] [--calibration-right FILE]
-                     [--models DIR] [--method M] [--no-ik] [--json FILE]
+                     [--two-pass] [--models DIR] [--method M] [--no-ik] [--json FILE]
 
 Input (TRC, Motive CSV or C3D; mm, cm or m, read as mm):
 
@@ -26,6 +26,10 @@ would publish live at the file's rate on a machine that keeps up. A hand without
 file is calibrated from its first accepted frames as in ``handbridge serve``
 (``auto_calibrate_frames``), and here the frames wait for that estimate (at most
 ``pipeline.CALIBRATION_WAIT_S``), so that the output does not depend on the machine's speed.
+
+``--two-pass`` labels the input twice: first into ``DIR/first_pass``, then, each hand without
+a calibration file calibrated from the labels the first pass accepted (saved as
+``DIR/calibration_S.json``), into DIR (``label_two_pass``).
 
 Output in DIR, written frame by frame, per expected hand side S (``--hands``/``--sides``, else
 the labeled input's sides, else the settings'):
@@ -54,6 +58,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import logging
 import sys
@@ -272,6 +277,34 @@ def label_frames(source: ReplaySource | CaptureFrames, settings: BridgeSettings,
     return summary
 
 
+def label_two_pass(source: ReplaySource | CaptureFrames, settings: BridgeSettings, out: Path,
+                   progress: bool = True) -> LabelSummary:
+    """Label source twice: a first pass as ``label_frames`` (into ``out/first_pass``), then,
+    for each hand without a calibration file, its calibration estimated from the labels the
+    first pass accepted (``handbridge calibrate`` on its TRC; saved as
+    ``out/calibration_<side>.json``), and a second pass with it into out; its summary.
+    """
+    from .ik.calibration import calibrate_recordings
+
+    label_frames(source, settings, out / "first_pass", progress)
+    files = {}
+    for side in settings.sides:
+        if settings.calibration_of(side):
+            continue
+        trc = out / "first_pass" / f"labeled_{side}.trc"
+        try:
+            cal, what = calibrate_recordings([str(trc)])
+        except HandbridgeError as exc:  # too few frames with the triad, ...
+            log.warning("%s hand: no calibration from the first pass (%s); the second pass "
+                        "labels it as the first did", side, exc)
+            continue
+        files[f"calibration_{side}"] = str(out / f"calibration_{side}.json")
+        cal.save(files[f"calibration_{side}"])
+        log.info("%s hand: calibrated from the first pass (%s, IK residual %.2f mm)", side,
+                 what, cal.info.get("residual_after_mm", float("nan")))
+    return label_frames(source, dataclasses.replace(settings, **files), out, progress)
+
+
 # ------------------------------------------------------------------------------- the command
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``handbridge label``."""
@@ -284,6 +317,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_settings_arguments(parser, hands_help="hands in the capture",
                            sides_default="the labeled input's, else right; --hands 2: left "
                                          "right")
+    parser.add_argument("--two-pass", action="store_true",
+                        help="label twice: each hand without a calibration file calibrated "
+                             "from the first pass's labels for the second")
     parser.add_argument("--json", metavar="FILE", help="also write the summary here")
 
 
@@ -300,7 +336,7 @@ def run(args: argparse.Namespace) -> int:
     kind = "labeled hands" if source.hand_sides else "capture"
     print(f"label: {len(source)} frames at {source.rate_hz:g} Hz ({kind}), sides "
           f"{', '.join(settings.sides)}", file=sys.stderr, flush=True)
-    summary = label_frames(source, settings, out)
+    summary = (label_two_pass if args.two_pass else label_frames)(source, settings, out)
     text = json.dumps(summary.__dict__, indent=2) + "\n"
     if args.json:
         Path(args.json).write_text(text)

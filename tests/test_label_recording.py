@@ -198,3 +198,18 @@ def test_bad_input_is_refused_before_anything_is_written(tmp_path, demo_frames, 
 def test_a_missing_file_is_a_clear_error(tmp_path, capsys):
     assert main(["label", str(tmp_path / "nope.trc"), "--out", str(tmp_path / "out")]) == 2
     assert "nope.trc" in capsys.readouterr().err
+
+
+def test_two_passes_calibrate_each_hand_from_the_first(tmp_path, caplog):
+    caplog.set_level(logging.INFO, logger="bridge.label_recording")
+    out = tmp_path / "out"
+    assert main(["label", str(demo_path("left")), str(demo_path("right")), "--two-pass",
+                 "--calibration-right", CALIBRATIONS[3], "--out", str(out)]) == 0
+    first = json.loads((out / "first_pass" / "summary.json").read_text())
+    second = json.loads((out / "summary.json").read_text())
+    assert (out / "calibration_left.json").exists()  # the right hand kept its file
+    assert not (out / "calibration_right.json").exists()
+    assert "left hand: calibrated from the first pass" in caplog.text
+    assert second["frames_right"] >= max(0.99, first["frames_right"])
+    assert second["cnn_frames"] < first["cnn_frames"]
+    assert load_recording(out / "labeled_left.trc").side == "left"

@@ -652,19 +652,29 @@ def add_arguments(parser) -> None:
                              "template (how bridge/data/han19_ik_calibration.json is made)")
 
 
-def run(args) -> int:
-    """Estimate a calibration from labeled recordings and save it (see ``add_arguments``)."""
+def calibrate_recordings(paths: list[str], frames_per_recording: int = 120,
+                         seconds: float | None = None,
+                         population: bool = False) -> tuple[Calibration, str]:
+    """The calibration of labeled recordings of one hand (files or folders; ``*_left.*``
+    mirrored), as ``handbridge calibrate`` makes it, and a line saying what it came from.
+    """
     ms = default_markerset()
-    frames, n_rec = _pooled_frames(args.paths, args.frames_per_recording, ms, args.seconds)
+    frames, n_rec = _pooled_frames(paths, frames_per_recording, ms, seconds)
     what = f"{n_rec} recording(s), {len(frames)} frames"
-    if args.population:
+    if population:
         cal = Calibration.estimate(frames, ms, side="right", template=None, refine_frames=200,
                                    source=f"population default: {what} (han2018, CC BY-NC 4.0)")
     else:
-        names = ", ".join(Path(p).name for p in args.paths)
-        first = f", first {args.seconds:g} s" if args.seconds is not None else ""
+        names = ", ".join(Path(p).name for p in paths)
+        first = f", first {seconds:g} s" if seconds is not None else ""
         cal = Calibration.estimate(frames, ms, side="right", source=f"{names}{first}")
-    cal = replace(cal, side=None)  # the canonical right hand: it serves either side
+    return replace(cal, side=None), what  # the canonical right hand: it serves either side
+
+
+def run(args) -> int:
+    """Estimate a calibration from labeled recordings and save it (see ``add_arguments``)."""
+    cal, what = calibrate_recordings(args.paths, args.frames_per_recording, args.seconds,
+                                     args.population)
     cal.save(args.out)
     residual = cal.info.get("residual_after_mm", float("nan"))
     print(f"{args.out}: {what}, IK residual after calibration {residual:.2f} mm")

@@ -1,16 +1,18 @@
 #!/usr/bin/env bash
 # `handbridge label` over every two-hand take of a folder (default: han2018 User 4 capture2,
-# the validation user), once with a calibration file for both hands and once with each hand
-# calibrated on the way, and the totals: frames, fully right, with a CNN call, ms a frame.
+# the validation user): with a calibration file for both hands, with each hand calibrated on
+# the way, and twice (--two-pass: each hand calibrated from the first pass's labels for the
+# second); the totals: frames, fully right, with a CNN call, ms a frame.
 # Run from a checkout with its .venv:
 #   bash docs/bench/label_1225/run.sh [FOLDER] [CALIBRATION]
 set -eu
 folder=${1:-../shared/data/han2018/User4/capture2}
 calibration=${2:-bridge/data/han2018_user4_ik_calibration.json}
 out=$(mktemp -d)
-for mode in file auto; do
+for mode in file auto two-pass; do
     flags=()
     [ "$mode" = file ] && flags=(--calibration "$calibration")
+    [ "$mode" = two-pass ] && flags=(--two-pass)
     for left in "$folder"/*_left.*; do
         right=${left/_left./_right.}
         [ -e "$right" ] || continue
