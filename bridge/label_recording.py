@@ -2,9 +2,10 @@
 
 ::
 
-    handbridge label INPUT [INPUT] --out DIR [--hands 1|2] [--sides S ...] [--settings FILE]
-                     [--calibration FILE] [--calibration-left FILE] [--calibration-right FILE]
-                     [--two-pass] [--models DIR] [--method M] [--no-ik] [--json FILE]
+    handbridge label INPUT [INPUT] | FOLDER ... --out DIR [--hands 1|2] [--sides S ...]
+                     [--settings FILE] [--calibration FILE] [--calibration-left FILE]
+                     [--calibration-right FILE] [--two-pass] [--models DIR] [--method M]
+                     [--no-ik] [--json FILE]
 
 Input (TRC, Motive CSV or C3D; mm, cm or m, read as mm):
 
@@ -26,6 +27,11 @@ would publish live at the file's rate on a machine that keeps up. A hand without
 file is calibrated from its first accepted frames as in ``handbridge serve``
 (``auto_calibrate_frames``), and here the frames wait for that estimate (at most
 ``pipeline.CALIBRATION_WAIT_S``), so that the output does not depend on the machine's speed.
+
+Folders: every take in them, each into ``DIR/<take>`` (its path under the folder, the side
+taken out of two files whose names differ only in ``left``/``right``, which make one two-hand
+take; any other file is a take of its own), and ``DIR/summary.json`` with the totals and one
+summary per take (``label_takes``).
 
 ``--two-pass`` labels the input twice: first into ``DIR/first_pass``, then, each hand without
 a calibration file calibrated from the labels the first pass accepted (saved as
@@ -74,7 +80,7 @@ import numpy as np
 from .errors import HandbridgeError
 from .ik.joints import JOINT_NAMES
 from .markerset import MarkerSet, default_markerset
-from .recordings import Recording, load_recording
+from .recordings import Recording, find_recordings, load_recording, side_from_name
 from .recordings.trc import trc_header, trc_row
 from .settings import BridgeSettings
 from .sources.replay import ReplayConfig, ReplaySource
@@ -305,6 +311,57 @@ def label_two_pass(source: ReplaySource | CaptureFrames, settings: BridgeSetting
     return label_frames(source, dataclasses.replace(settings, **files), out, progress)
 
 
+def takes_in(folders: list[str | Path]) -> list[tuple[str, list[Path]]]:
+    """The takes of the recordings under folders, sorted: (name, [left, right]) for two files
+    whose names differ only in the side, (name, [file]) for any other; a take's name is its
+    path under its folder without the suffix (and without the side word of a pair).
+    """
+    pairs: dict[tuple[Path, str], dict[str, Path]] = {}
+    for folder in map(Path, folders):
+        for path in find_recordings([folder]):
+            rel = path.relative_to(folder)
+            side = side_from_name(path.name)
+            key = str(rel).lower().replace(side, "\0") if side else str(rel)
+            pairs.setdefault((folder, key), {})[side or ""] = path
+    takes = []
+    for (folder, _), found in sorted(pairs.items()):
+        if set(found) == {"left", "right"}:
+            name = str(found["left"].relative_to(folder).with_suffix(""))
+            low = name.lower()
+            at = low.rfind("left")
+            name = (name[:at] + name[at + 4:]).strip("_-. ") or "take"
+            takes.append((name, [found["left"], found["right"]]))
+        else:
+            takes += [(str(p.relative_to(folder).with_suffix("")), [p]) for p in found.values()]
+    return takes
+
+
+def label_takes(takes: list[tuple[str, list[Path]]], settings_for, out: Path,
+                two_pass: bool = False) -> dict[str, Any]:
+    """Label each take (``takes_in``) into ``out/<name>`` with ``settings_for(source)`` (the
+    settings for that take's frames); the totals, with one summary per take, also written as
+    ``out/summary.json``.
+    """
+    runs = {}
+    for k, (name, paths) in enumerate(takes):
+        source = open_input(paths)
+        print(f"label: take {k + 1}/{len(takes)} {name}: {len(source)} frames",
+              file=sys.stderr, flush=True)
+        run = label_two_pass if two_pass else label_frames
+        runs[name] = run(source, settings_for(source), out / name, progress=False).__dict__
+    scored = sum(r["frames_scored"] for r in runs.values())
+    right = sum(round(r["frames_right"] * r["frames_scored"]) for r in runs.values()
+                if r["frames_right"] is not None)
+    totals = {"takes": len(runs), "frames": sum(r["frames"] for r in runs.values()),
+              "skipped": sum(r["skipped"] for r in runs.values()),
+              "cnn_frames": sum(r["cnn_frames"] for r in runs.values()),
+              "frames_scored": scored, "frames_right": right / scored if scored else None,
+              "runs": runs}
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(totals, indent=2) + "\n")
+    return totals
+
+
 # ------------------------------------------------------------------------------- the command
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``handbridge label``."""
@@ -312,7 +369,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("paths", nargs="+", metavar="INPUT",
                         help="one capture, or one or two labeled han19 hands (.trc, Motive "
-                             ".csv, .c3d)")
+                             ".csv, .c3d), or folders of takes")
     parser.add_argument("--out", required=True, metavar="DIR", help="folder to write into")
     add_settings_arguments(parser, hands_help="hands in the capture",
                            sides_default="the labeled input's, else right; --hands 2: left "
@@ -327,12 +384,30 @@ def run(args: argparse.Namespace) -> int:
     """Label the input and write the files (see the module docstring)."""
     from .service import settings_from_args
 
+    def settings_for(source: ReplaySource | CaptureFrames) -> BridgeSettings:
+        given = argparse.Namespace(**vars(args))  # a take's sides, unless the flags say
+        if not args.sides and not args.hands and source.hand_sides:
+            given.sides = list(source.hand_sides)
+        return settings_from_args(given)
+
+    out = Path(args.out)
+    if any(Path(p).is_dir() for p in args.paths):
+        if not all(Path(p).is_dir() for p in args.paths):
+            raise HandbridgeError("give folders of takes, or one or two recordings, not both")
+        takes = takes_in(args.paths)
+        if not takes:
+            raise HandbridgeError(f"no recordings (.trc, .csv, .c3d) under {args.paths}")
+        totals = label_takes(takes, settings_for, out, args.two_pass)
+        if args.json:
+            Path(args.json).write_text(json.dumps(totals, indent=2) + "\n")
+        score = ("" if totals["frames_right"] is None
+                 else f"; {100 * totals['frames_right']:.2f} % of scored frames fully right")
+        print(f"{totals['takes']} takes, {totals['frames']} frames, CNN in "
+              f"{totals['cnn_frames']}{score}; wrote {out}/")
+        return 0
     one = args.sides[0] if args.sides and len(args.sides) == 1 else None
     source = open_input(args.paths, side=one or ("right" if args.hands == 1 else None))
-    if not args.sides and not args.hands and source.hand_sides:
-        args.sides = list(source.hand_sides)
-    settings = settings_from_args(args)
-    out = Path(args.out)
+    settings = settings_for(source)
     kind = "labeled hands" if source.hand_sides else "capture"
     print(f"label: {len(source)} frames at {source.rate_hz:g} Hz ({kind}), sides "
           f"{', '.join(settings.sides)}", file=sys.stderr, flush=True)

@@ -213,3 +213,36 @@ def test_two_passes_calibrate_each_hand_from_the_first(tmp_path, caplog):
     assert second["frames_right"] >= max(0.99, first["frames_right"])
     assert second["cnn_frames"] < first["cnn_frames"]
     assert load_recording(out / "labeled_left.trc").side == "left"
+
+
+def test_a_folder_is_labeled_take_by_take(tmp_path, demo_frames, markerset):
+    from bridge.label_recording import takes_in
+
+    folder = tmp_path / "session"
+    (folder / "day2").mkdir(parents=True)
+    for side in ("left", "right"):
+        write_trc(folder / f"take1_{side}.trc", demo_frames[side][:60], markerset.names, 120.0)
+    write_trc(folder / "day2" / "take2_right.trc", demo_frames["right"][:40], markerset.names,
+              120.0)
+    (folder / "notes.txt").write_text("not a recording")
+    assert [(name, [p.name for p in paths]) for name, paths in takes_in([folder])] == [
+        ("day2/take2_right", ["take2_right.trc"]),
+        ("take1", ["take1_left.trc", "take1_right.trc"])]
+    out = tmp_path / "out"
+    assert main(["label", str(folder), "--out", str(out), *CALIBRATIONS]) == 0
+    totals = json.loads((out / "summary.json").read_text())
+    assert totals["takes"] == 2 and totals["frames"] == 100 and totals["frames_scored"] == 100
+    assert totals["runs"]["take1"]["sides"] == ["left", "right"]
+    assert totals["runs"]["day2/take2_right"]["sides"] == ["right"]
+    assert (out / "take1" / "labeled_left.trc").exists()
+    assert (out / "day2" / "take2_right" / "labeled_right.trc").exists()
+    right = sum(r["frames_right"] * r["frames_scored"] for r in totals["runs"].values())
+    assert totals["frames_right"] == pytest.approx(right / 100)
+
+
+def test_folders_and_files_are_not_mixed(tmp_path, capsys):
+    assert main(["label", str(tmp_path), str(demo_path("right")), "--out",
+                 str(tmp_path / "out")]) == 2
+    assert "folders of takes, or one or two recordings" in capsys.readouterr().err
+    assert main(["label", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
+    assert "no recordings" in capsys.readouterr().err
