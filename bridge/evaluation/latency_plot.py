@@ -37,10 +37,9 @@ TARGET_MS = 2.5
 
 def draw(report: dict[str, Any], out: Path) -> None:
     """Both panels of a bench report with ``per_frame`` values, as a PNG at out."""
-    import matplotlib
+    from .plotting import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator, ScalarFormatter
 
     e2e = np.asarray(report["per_frame"]["e2e_ms"], dtype=float)
@@ -81,10 +80,7 @@ def draw(report: dict[str, Any], out: Path) -> None:
                  f"{report['dropped']} dropped; {report['machine']['cpus']} cores"
                  + (", bridge on a core of its own" if affinity else "")
                  + (f"; bridge {policy}" if policy else ""), fontsize=10)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def main(argv: list[str] | None = None) -> int:

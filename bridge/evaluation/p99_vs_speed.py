@@ -94,10 +94,9 @@ def table(summary: dict[str, Any]) -> str:
 
 def draw(runs: list[Run], target_ms: float, out: Path) -> None:
     """The runs as points (tracking-frame median, e2e p99) with the target as a line."""
-    import matplotlib
+    from .plotting import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     met = [r for r in runs if r.e2e_ms_p99 <= target_ms]
@@ -111,10 +110,7 @@ def draw(runs: list[Run], target_ms: float, out: Path) -> None:
     ax.set_ylabel("end-to-end p99 (ms)")
     ax.set_title(f"{len(runs)} bench runs: p99 against the machine's speed")
     ax.legend(loc="upper left")
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -114,10 +114,9 @@ def table(stats: Sequence[PredictionStats]) -> str:
 
 def draw(stats: Sequence[PredictionStats], out: Path, title: str = "") -> None:
     """The error and swap panels against the gain, as a PNG at out (the 'plots' extra)."""
-    import matplotlib
+    from .plotting import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     gains = [s.gain for s in stats]
     fig, (err, swap) = plt.subplots(1, 2, figsize=(9, 3.6))
@@ -130,10 +129,7 @@ def draw(stats: Sequence[PredictionStats], out: Path, title: str = "") -> None:
     swap.set(xlabel="velocity gain", ylim=(0, None),
              ylabel=f"swap preferred, per 1000 pairs < {CLOSE_MM:g} mm")
     fig.suptitle(title or "the tracker's one-frame prediction", fontsize=10)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def main(argv: list[str] | None = None) -> int:

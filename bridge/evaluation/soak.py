@@ -172,10 +172,9 @@ def summarize(samples: list[dict[str, Any]]) -> dict[str, Any]:
 
 def draw(report: dict[str, Any], out: Path) -> None:
     """The RSS, latency and accuracy panels of a soak report, as a PNG at out."""
-    import matplotlib
+    from .plotting import pyplot, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     samples = report["soak"]["samples"]
     t = np.array([s["t_s"] for s in samples]) / 60.0
@@ -202,10 +201,7 @@ def draw(report: dict[str, Any], out: Path) -> None:
     fig.suptitle(f"handbridge soak: {report['rate_hz']:g} Hz, {report['hands']} hand(s), "
                  f"{report['seconds'] / 60:g} min, {report['frames_sent']} frames sent, "
                  f"{report['dropped']} dropped\n" + "; ".join(machine), fontsize=10)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def soak(minutes: float, interval_s: float, rate: float, hands: int,
